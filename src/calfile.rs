@@ -1,0 +1,221 @@
+//! The calibration file: YAML with a `parameters:` mapping of the 24 named values
+//! (metres, radians), an optional `search_range:` mapping of half-widths, and free
+//! metadata under any other top-level key. The same format holds an arm's nominal geometry.
+//!
+//! Files are written atomically (temporary file in the same directory, fsync, rename), so a
+//! reader sees the old file or the new one, never a torn one.
+
+use crate::error::{Error, Result};
+use crate::params::{ParamKind, Params, N_PARAMS, PARAM_NAMES};
+use serde_norway::{Mapping, Value};
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+
+/// Default search half-width for lengths (m).
+pub const DEFAULT_LENGTH_RANGE: f64 = 0.002;
+/// Default search half-width for angles (rad): 1 degree.
+pub const DEFAULT_ANGLE_RANGE: f64 = std::f64::consts::PI / 180.0;
+
+/// A calibration or nominal-geometry file.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CalibrationFile {
+    /// The model parameters.
+    pub params: Params,
+    /// Search half-widths around `params` for search-based methods (m, rad).
+    pub search_range: [f64; N_PARAMS],
+    /// Every other top-level key, kept as it was (arm id, method, residuals, ...).
+    pub metadata: BTreeMap<String, Value>,
+}
+
+/// The default search half-widths: 2 mm for lengths, 1 degree for angles.
+pub fn default_search_range() -> [f64; N_PARAMS] {
+    std::array::from_fn(|i| match ParamKind::of(i) {
+        ParamKind::Length => DEFAULT_LENGTH_RANGE,
+        ParamKind::Angle => DEFAULT_ANGLE_RANGE,
+    })
+}
+
+impl CalibrationFile {
+    /// A file holding `params` with default search ranges and no metadata.
+    pub fn new(params: Params) -> Self {
+        CalibrationFile {
+            params,
+            search_range: default_search_range(),
+            metadata: BTreeMap::new(),
+        }
+    }
+
+    /// Reads and validates a file.
+    pub fn read(path: impl AsRef<Path>) -> Result<Self> {
+        let path = path.as_ref();
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        Self::parse(&text, path)
+    }
+
+    /// Parses file contents; `path` only names the source in errors.
+    pub fn parse(text: &str, path: &Path) -> Result<Self> {
+        let err = |message: String| Error::CalibrationFile {
+            path: path.to_path_buf(),
+            message,
+        };
+        let root: Value =
+            serde_norway::from_str(text).map_err(|e| err(format!("not valid YAML: {e}")))?;
+        let Value::Mapping(root) = root else {
+            return Err(err(
+                "top level must be a mapping with a `parameters:` key".into()
+            ));
+        };
+        let mut params = None;
+        let mut search = None;
+        let mut metadata = BTreeMap::new();
+        for (k, v) in root {
+            let Value::String(key) = k else {
+                return Err(err(format!("top-level key {k:?} is not a string")));
+            };
+            match key.as_str() {
+                "parameters" => params = Some(named_values(&v, "parameters", &err)?),
+                "search_range" => search = Some(named_values(&v, "search_range", &err)?),
+                _ => {
+                    metadata.insert(key, v);
+                }
+            }
+        }
+        let params = params.ok_or_else(|| err("no `parameters:` mapping".into()))?;
+        let mut values = [0.0; N_PARAMS];
+        for (i, name) in PARAM_NAMES.iter().enumerate() {
+            values[i] = *params
+                .get(*name)
+                .ok_or_else(|| err(format!("parameters: missing parameter `{name}`")))?;
+        }
+        let mut search_range = default_search_range();
+        if let Some(search) = search {
+            for (i, name) in PARAM_NAMES.iter().enumerate() {
+                if let Some(v) = search.get(*name) {
+                    if *v < 0.0 {
+                        return Err(err(format!(
+                            "search_range: `{name}` is negative ({v}); it is a half-width"
+                        )));
+                    }
+                    search_range[i] = *v;
+                }
+            }
+        }
+        Ok(CalibrationFile {
+            params: Params(values),
+            search_range,
+            metadata,
+        })
+    }
+
+    /// The file's YAML text: parameters in paper order, shortest round-trip floats.
+    pub fn to_yaml(&self) -> String {
+        let mut out = String::new();
+        if !self.metadata.is_empty() {
+            let mut m = Mapping::new();
+            for (k, v) in &self.metadata {
+                m.insert(Value::String(k.clone()), v.clone());
+            }
+            // Serialising a mapping of plain values cannot fail.
+            out.push_str(&serde_norway::to_string(&m).unwrap_or_default());
+        }
+        out.push_str("parameters:\n");
+        for (name, v) in PARAM_NAMES.iter().zip(self.params.0.iter()) {
+            let _ = writeln!(out, "  {name}: {}", yaml_float(*v));
+        }
+        if self.search_range != default_search_range() {
+            out.push_str("search_range:\n");
+            for (name, v) in PARAM_NAMES.iter().zip(self.search_range.iter()) {
+                let _ = writeln!(out, "  {name}: {}", yaml_float(*v));
+            }
+        }
+        out
+    }
+
+    /// Writes the file atomically; an existing file at `path` is replaced only once the new
+    /// one is complete on disk.
+    pub fn write_atomic(&self, path: impl AsRef<Path>) -> Result<()> {
+        write_atomic(path.as_ref(), self.to_yaml().as_bytes())
+    }
+}
+
+/// Shortest round-trip decimal for a finite float, in a form YAML reads back as a float.
+fn yaml_float(v: f64) -> String {
+    let s = format!("{v:?}");
+    if s.contains(['.', 'e', 'E', 'n', 'N']) {
+        s
+    } else {
+        format!("{s}.0")
+    }
+}
+
+/// Reads a mapping of parameter names to finite numbers; rejects unknown, duplicated,
+/// non-numeric and non-finite entries, naming them.
+fn named_values(
+    v: &Value,
+    section: &str,
+    err: &dyn Fn(String) -> Error,
+) -> Result<BTreeMap<String, f64>> {
+    let Value::Mapping(m) = v else {
+        return Err(err(format!(
+            "`{section}:` must be a mapping of parameter names to numbers"
+        )));
+    };
+    let mut out = BTreeMap::new();
+    for (k, v) in m {
+        let Value::String(name) = k else {
+            return Err(err(format!("{section}: key {k:?} is not a parameter name")));
+        };
+        if !PARAM_NAMES.contains(&name.as_str()) {
+            return Err(err(format!(
+                "{section}: unknown parameter `{name}` (expected one of {})",
+                PARAM_NAMES.join(", ")
+            )));
+        }
+        let x = match v {
+            Value::Number(n) => n.as_f64(),
+            _ => None,
+        }
+        .ok_or_else(|| err(format!("{section}: `{name}` is not a number ({v:?})")))?;
+        if !x.is_finite() {
+            return Err(err(format!("{section}: `{name}` is not finite ({x})")));
+        }
+        if out.insert(name.clone(), x).is_some() {
+            return Err(err(format!("{section}: parameter `{name}` is given twice")));
+        }
+    }
+    Ok(out)
+}
+
+/// Writes `bytes` to `path` atomically: a temporary file beside it, fsync, rename, fsync
+/// of the directory.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let name = path
+        .file_name()
+        .ok_or_else(|| Error::Invalid(format!("{} is not a file path", path.display())))?;
+    let mut tmp_name = std::ffi::OsString::from(".");
+    tmp_name.push(name);
+    tmp_name.push(format!(".tmp{}", std::process::id()));
+    let tmp = dir.join(tmp_name);
+    let result = (|| -> std::io::Result<()> {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        drop(f);
+        std::fs::rename(&tmp, path)?;
+        if let Ok(d) = std::fs::File::open(&dir) {
+            let _ = d.sync_all();
+        }
+        Ok(())
+    })();
+    if let Err(e) = result {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(Error::io(path, e));
+    }
+    Ok(())
+}

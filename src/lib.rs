@@ -1,0 +1,17 @@
+//! armcmm: calibration and coordinates for articulated-arm coordinate measuring machines.
+//!
+//! The library holds the pair-unit arm model ([`model`]), its parameters ([`params`]), the
+//! calibration file ([`calfile`]) and CSV input ([`csv`]). It has no DDS in it: the ROS 2
+//! node and the command-line tool in the `armcmm` binary are thin layers over it.
+//! Units are SI throughout: metres and radians.
+
+pub mod calfile;
+pub mod csv;
+pub mod error;
+pub mod model;
+pub mod params;
+
+pub use calfile::CalibrationFile;
+pub use csv::ControlPoint;
+pub use error::{Error, Result};
+pub use params::{Joints, Params, JOINT_NAMES, N_JOINTS, N_PARAMS, PARAM_NAMES};

@@ -1,0 +1,14 @@
+//! The `armcmm` command-line tool: thin subcommands over the `armcmm` library.
+
+mod cli;
+
+fn main() -> std::process::ExitCode {
+    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("info")).init();
+    match cli::run() {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("armcmm: error: {e:#}");
+            std::process::ExitCode::from(1)
+        }
+    }
+}
