@@ -9,6 +9,7 @@ pub mod calfile;
 pub mod csv;
 pub mod error;
 pub mod model;
+pub mod msgs;
 pub mod params;
 
 pub use calfile::CalibrationFile;
