@@ -7,10 +7,15 @@
 
 pub mod calfile;
 pub mod csv;
+pub mod diagnostics;
 pub mod error;
+pub mod ingest;
 pub mod model;
 pub mod msgs;
+pub mod nodeconfig;
 pub mod params;
+pub mod rosargs;
+pub mod srv;
 
 pub use calfile::CalibrationFile;
 pub use csv::ControlPoint;

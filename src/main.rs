@@ -1,14 +1,38 @@
 //! The `armcmm` command-line tool: thin subcommands over the `armcmm` library.
 
 mod cli;
+mod node;
 
 fn main() -> std::process::ExitCode {
-    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("info")).init();
+    init_logging();
     match cli::run() {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("armcmm: error: {e:#}");
             std::process::ExitCode::from(1)
+        }
+    }
+}
+
+/// `RUST_LOG` if set; else info for armcmm, warnings for RustDDS and ros2-client (without
+/// RustDDS's per-datagram size warnings). The `armcmm` target is let through at every level so `--log-level` can raise
+/// it with `log::set_max_level`.
+fn init_logging() {
+    let mut b = env_logger::Builder::new();
+    match std::env::var("RUST_LOG") {
+        Ok(spec) => {
+            b.parse_filters(&spec);
+            b.init();
+        }
+        Err(_) => {
+            b.filter_level(log::LevelFilter::Info)
+                .filter_module("armcmm", log::LevelFilter::Trace)
+                .filter_module("rustdds", log::LevelFilter::Warn)
+                .filter_module("rustdds::network::udp_sender", log::LevelFilter::Error)
+                .filter_module("ros2_client", log::LevelFilter::Warn)
+                .filter_module("ros2_client::distributions", log::LevelFilter::Error)
+                .init();
+            log::set_max_level(log::LevelFilter::Info);
         }
     }
 }

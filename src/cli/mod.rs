@@ -1,6 +1,7 @@
 //! Subcommands of the `armcmm` binary.
 
 mod fk;
+mod node;
 
 use clap::{Parser, Subcommand};
 
@@ -16,6 +17,8 @@ struct Cli {
 enum Command {
     /// Forward kinematics: joint readings CSV in, probe positions `x,y,z` (m) out.
     Fk(fk::Args),
+    /// The ROS 2 node: joint_states in, probe/position, /tf and /diagnostics out.
+    Node(node::Args),
 }
 
 /// Parses the command line and runs the subcommand.
@@ -23,5 +26,6 @@ pub fn run() -> anyhow::Result<()> {
     let cli = Cli::parse();
     match cli.command {
         Command::Fk(args) => fk::run(args),
+        Command::Node(args) => node::run(args),
     }
 }

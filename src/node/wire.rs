@@ -1,0 +1,68 @@
+//! Glue between the library's serde types and ros2-client: the `Message` marker (needed
+//! for services) on a transparent newtype, QoS profiles, and ROS parameter values.
+
+use armcmm::rosargs::ParamValue;
+use ros2_client::qos::{Durability, History, Reliability, WhenFull};
+use ros2_client::{Message, ParameterValue, QosProfile};
+use serde::{de::DeserializeOwned, Deserialize, Serialize};
+
+/// A library message type as a ros2-client [`Message`]; serialises exactly as `T`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+#[serde(transparent)]
+pub struct Wire<T>(pub T);
+
+impl<T: Serialize + DeserializeOwned> Message for Wire<T> {}
+
+/// Subscription for sensor streams: best effort (matches both best-effort and reliable
+/// publishers), deep enough to ride out a stall of a second at 1 kHz.
+pub fn sensor_subscription() -> QosProfile {
+    QosProfile::subscription_default()
+        .reliability(Reliability::BestEffort)
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth: 1000 })
+}
+
+/// Reliable publication that never blocks the message path: a full send window is a
+/// counted failure, not a stall.
+pub fn reliable_publisher(depth: usize) -> QosProfile {
+    QosProfile::publisher_default()
+        .reliability(Reliability::Reliable {
+            when_full: WhenFull::Fail,
+        })
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth })
+}
+
+/// Reliable subscription (for the reference instrument, whose readings are precious).
+pub fn reliable_subscription(depth: usize) -> QosProfile {
+    QosProfile::subscription_default()
+        .reliability(Reliability::Reliable {
+            when_full: WhenFull::DEFAULT,
+        })
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth })
+}
+
+/// Service request and reply QoS: ROS 2's services default (reliable, volatile, keep last 10).
+pub fn service_qos() -> QosProfile {
+    QosProfile::publisher_default()
+        .reliability(Reliability::Reliable {
+            when_full: WhenFull::DEFAULT,
+        })
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth: 10 })
+}
+
+/// A library parameter value as ros2-client's.
+pub fn to_ros(v: &ParamValue) -> ParameterValue {
+    match v {
+        ParamValue::Bool(b) => ParameterValue::Boolean(*b),
+        ParamValue::Integer(i) => ParameterValue::Integer(*i),
+        ParamValue::Double(d) => ParameterValue::Double(*d),
+        ParamValue::String(s) => ParameterValue::String(s.clone()),
+        ParamValue::BoolArray(a) => ParameterValue::BooleanArray(a.clone()),
+        ParamValue::IntegerArray(a) => ParameterValue::IntegerArray(a.clone()),
+        ParamValue::DoubleArray(a) => ParameterValue::DoubleArray(a.clone()),
+        ParamValue::StringArray(a) => ParameterValue::StringArray(a.clone()),
+    }
+}
