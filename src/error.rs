@@ -28,6 +28,9 @@ pub enum Error {
     /// A bag (MCAP) is malformed or lacks what was asked of it.
     #[error("{path}: {message}")]
     Bag { path: PathBuf, message: String },
+    /// A long operation (a calibration) was cancelled by its caller.
+    #[error("cancelled")]
+    Cancelled,
     /// Anything else the caller passed that cannot be used.
     #[error("invalid input: {0}")]
     Invalid(String),

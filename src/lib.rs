@@ -6,6 +6,7 @@
 //! Units are SI throughout: metres and radians.
 
 pub mod calfile;
+pub mod calib;
 pub mod csv;
 pub mod error;
 pub mod model;

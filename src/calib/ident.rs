@@ -1,0 +1,280 @@
+//! Identifiability: which parameter directions the control points determine.
+//!
+//! The stacked 3m×24 Jacobian over the control points is column-scaled (each column by its
+//! norm, so lengths and angles compare) and decomposed by SVD. Singular values below
+//! `tolerance · σ_max` span the unidentifiable directions. Those are reported in reduced
+//! row-echelon form over the parameters in paper order, which is unique for the subspace:
+//! a parameter that does not enter the position at all comes out alone (`d0`), a dependent
+//! combination as a sum with coefficients (`r0 + d1`: moving both by the same amount leaves
+//! every probe position unchanged to first order). Nothing here is a hard-coded list.
+
+use super::problem::Subspace;
+use crate::csv::ControlPoint;
+use crate::error::{Error, Result};
+use crate::model::{self, Jacobian};
+use crate::params::{Joints, Params, N_PARAMS, PARAM_NAMES};
+use nalgebra::DMatrix;
+use rand::{Rng, SeedableRng};
+
+/// Coefficients smaller than this (relative to the pivot's 1) are rounding noise.
+const COEFF_EPS: f64 = 1e-8;
+
+/// One unidentifiable direction in parameter space.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NullDirection {
+    /// Readable name: `d0`, or a combination such as `r0 + d1` or
+    /// `theta_offset1 - 0.6*a0` (coefficients in m per m, m per rad, rad per m, ...).
+    pub name: String,
+    /// The direction's coefficients by parameter (paper order, non-zero ones only); the
+    /// first (pivot) coefficient is 1.
+    pub terms: Vec<(String, f64)>,
+}
+
+/// What the control points can and cannot determine.
+#[derive(Debug, Clone)]
+pub struct Identifiability {
+    /// Number of identifiable directions (numerical rank of the scaled Jacobian).
+    pub rank: usize,
+    /// Singular values of the column-scaled Jacobian, descending (dimensionless).
+    pub singular_values: Vec<f64>,
+    /// σ_max / σ_rank: the condition number of the identifiable part.
+    pub condition_number: f64,
+    /// σ_rank: the smallest singular value kept (dimensionless, scaled Jacobian).
+    pub smallest_singular_value: f64,
+    /// The relative tolerance used for the rank.
+    pub tolerance: f64,
+    /// Norm of each Jacobian column over the points (m/m or m/rad); 0 for a parameter that
+    /// does not enter the position.
+    pub column_norms: [f64; N_PARAMS],
+    /// The unidentifiable directions, held at nominal by the solvers.
+    pub null_directions: Vec<NullDirection>,
+    /// Orthonormal basis (scaled coordinates, 24×rank) of the identifiable directions.
+    identifiable: DMatrix<f64>,
+}
+
+impl Identifiability {
+    /// Names of the unidentifiable directions.
+    pub fn names(&self) -> Vec<String> {
+        self.null_directions
+            .iter()
+            .map(|d| d.name.clone())
+            .collect()
+    }
+
+    /// The affine subspace `nominal + span(identifiable directions)` in physical units.
+    pub(crate) fn subspace(&self, nominal: &Params) -> Subspace {
+        let r = self.rank;
+        let mut basis = DMatrix::zeros(N_PARAMS, r);
+        let mut coords = DMatrix::zeros(r, N_PARAMS);
+        for i in 0..N_PARAMS {
+            let s = scale(self.column_norms[i]);
+            for c in 0..r {
+                basis[(i, c)] = self.identifiable[(i, c)] * s;
+                coords[(c, i)] = self.identifiable[(i, c)] / s;
+            }
+        }
+        Subspace {
+            nominal: *nominal,
+            basis,
+            coords,
+        }
+    }
+}
+
+/// Scale of a column: its norm, or 1 for a zero column (so the direction stays in the
+/// basis, with a zero singular value).
+fn scale(norm: f64) -> f64 {
+    if norm > 0.0 {
+        1.0 / norm
+    } else {
+        1.0
+    }
+}
+
+/// Identifiability of the parameters at `params` from the poses of `points`.
+///
+/// `tolerance` is relative to the largest singular value of the column-scaled Jacobian
+/// (1e-8 ≈ sqrt of machine epsilon is the engine's default: a direction weaker than that
+/// is determined no better than rounding noise allows). Fails for no points or
+/// non-finite readings.
+pub fn identifiability(
+    params: &Params,
+    points: &[ControlPoint],
+    tolerance: f64,
+) -> Result<Identifiability> {
+    let poses: Vec<Joints> = points.iter().map(|p| p.joints).collect();
+    identifiability_of_poses(params, &poses, tolerance)
+}
+
+/// As [`identifiability`], from the joint readings alone.
+pub fn identifiability_of_poses(
+    params: &Params,
+    poses: &[Joints],
+    tolerance: f64,
+) -> Result<Identifiability> {
+    if poses.is_empty() {
+        return Err(Error::Calibration("no control points".into()));
+    }
+    let rows = 3 * poses.len();
+    let mut jac = DMatrix::zeros(rows.max(N_PARAMS), N_PARAMS);
+    let mut j = Jacobian::zeros();
+    for (k, q) in poses.iter().enumerate() {
+        model::position_and_jacobian_into(params, q, &mut j);
+        jac.view_mut((3 * k, 0), (3, N_PARAMS)).copy_from(&j);
+    }
+    if jac.iter().any(|v| !v.is_finite()) {
+        return Err(Error::Calibration(
+            "the Jacobian is not finite (non-finite joint readings or parameters)".into(),
+        ));
+    }
+    let mut column_norms = [0.0; N_PARAMS];
+    for (c, n) in column_norms.iter_mut().enumerate() {
+        *n = jac.column(c).norm();
+    }
+    let max_norm = column_norms.iter().cloned().fold(0.0, f64::max);
+    // Columns that are exactly zero (parameters that do not enter) or zero to rounding.
+    for n in column_norms.iter_mut() {
+        if *n <= 1e-14 * max_norm {
+            *n = 0.0;
+        }
+    }
+    for c in 0..N_PARAMS {
+        let s = if column_norms[c] > 0.0 {
+            1.0 / column_norms[c]
+        } else {
+            0.0
+        };
+        jac.column_mut(c).scale_mut(s);
+    }
+    let svd = jac.svd(false, true);
+    let v_t = svd
+        .v_t
+        .ok_or_else(|| Error::Calibration("SVD of the Jacobian failed".into()))?;
+    let sv: Vec<f64> = svd.singular_values.iter().cloned().collect();
+    let smax = sv.first().cloned().unwrap_or(0.0);
+    let rank = sv.iter().filter(|&&s| s > tolerance * smax).count();
+    if rank == 0 {
+        return Err(Error::Calibration(
+            "the control points determine no parameter at all".into(),
+        ));
+    }
+    let mut identifiable = DMatrix::zeros(N_PARAMS, rank);
+    for c in 0..rank {
+        for i in 0..N_PARAMS {
+            identifiable[(i, c)] = v_t[(c, i)];
+        }
+    }
+    // Null directions in physical units, one per row.
+    let k = N_PARAMS - rank;
+    let mut null = DMatrix::zeros(k, N_PARAMS);
+    for r in 0..k {
+        for i in 0..N_PARAMS {
+            null[(r, i)] = v_t[(rank + r, i)] * scale(column_norms[i]);
+        }
+    }
+    let null_directions = name_directions(null);
+    Ok(Identifiability {
+        rank,
+        condition_number: smax / sv[rank - 1],
+        smallest_singular_value: sv[rank - 1],
+        singular_values: sv,
+        tolerance,
+        column_norms,
+        null_directions,
+        identifiable,
+    })
+}
+
+/// The rank the model supports at `params` for generic poses: the identifiability rank on
+/// 64 poses drawn uniformly (fixed seed) over the full circle of every joint.
+pub fn generic_rank(params: &Params, tolerance: f64) -> Result<usize> {
+    let mut rng = rand::rngs::StdRng::seed_from_u64(0x5eed_a7c3);
+    let poses: Vec<Joints> = (0..64)
+        .map(|_| {
+            std::array::from_fn(|_| rng.gen_range(-std::f64::consts::PI..std::f64::consts::PI))
+        })
+        .collect();
+    Ok(identifiability_of_poses(params, &poses, tolerance)?.rank)
+}
+
+/// Reduced row-echelon form of the rows of `m` (pivots in paper order), as named
+/// directions.
+fn name_directions(mut m: DMatrix<f64>) -> Vec<NullDirection> {
+    let (k, n) = m.shape();
+    let mut row = 0;
+    let mut pivots = Vec::new();
+    for col in 0..n {
+        if row == k {
+            break;
+        }
+        // Partial pivoting within the column.
+        let (best, val) = (row..k)
+            .map(|r| (r, m[(r, col)].abs()))
+            .fold((row, 0.0), |acc, x| if x.1 > acc.1 { x } else { acc });
+        let col_scale = (0..k).map(|r| m[(r, col)].abs()).fold(0.0, f64::max);
+        if val <= COEFF_EPS || val <= COEFF_EPS * col_scale {
+            continue;
+        }
+        m.swap_rows(row, best);
+        let p = m[(row, col)];
+        for c in 0..n {
+            m[(row, c)] /= p;
+        }
+        for r in 0..k {
+            if r != row {
+                let f = m[(r, col)];
+                if f != 0.0 {
+                    for c in 0..n {
+                        m[(r, c)] -= f * m[(row, c)];
+                    }
+                }
+            }
+        }
+        pivots.push(col);
+        row += 1;
+    }
+    (0..row)
+        .map(|r| {
+            let terms: Vec<(String, f64)> = (0..n)
+                .filter(|&c| m[(r, c)].abs() > COEFF_EPS)
+                .map(|c| (PARAM_NAMES[c].to_string(), m[(r, c)]))
+                .collect();
+            NullDirection {
+                name: combination_name(&terms),
+                terms,
+            }
+        })
+        .collect()
+}
+
+/// `a + b - 0.5*c`.
+fn combination_name(terms: &[(String, f64)]) -> String {
+    let mut s = String::new();
+    for (i, (name, c)) in terms.iter().enumerate() {
+        let mag = c.abs();
+        let sign = if *c < 0.0 { "-" } else { "+" };
+        if i == 0 {
+            if *c < 0.0 {
+                s.push('-');
+            }
+        } else {
+            s.push_str(&format!(" {sign} "));
+        }
+        if (mag - 1.0).abs() > 1e-6 {
+            s.push_str(&format!("{}*", short(mag)));
+        }
+        s.push_str(name);
+    }
+    s
+}
+
+/// A coefficient with 6 significant digits and no trailing zeros.
+fn short(x: f64) -> String {
+    let t = format!("{:.6}", x);
+    let t = t.trim_end_matches('0').trim_end_matches('.');
+    if t.is_empty() || t == "0" {
+        format!("{x:.3e}")
+    } else {
+        t.to_string()
+    }
+}

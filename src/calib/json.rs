@@ -1,0 +1,143 @@
+//! The report as JSON and the calibrated file's metadata.
+
+use super::Report;
+use crate::calfile::CalibrationFile;
+use crate::params::PARAM_NAMES;
+use serde_json::{json, Map, Value};
+use std::time::{SystemTime, UNIX_EPOCH};
+
+/// A float as JSON; NaN and infinities (not representable) become `null`.
+fn num(x: f64) -> Value {
+    serde_json::Number::from_f64(x).map_or(Value::Null, Value::Number)
+}
+
+fn params_json(p: &crate::params::Params) -> Value {
+    let mut m = Map::new();
+    for (n, v) in PARAM_NAMES.iter().zip(p.0.iter()) {
+        m.insert((*n).to_string(), num(*v));
+    }
+    Value::Object(m)
+}
+
+pub(crate) fn report_json(r: &Report) -> Value {
+    let id = &r.identifiability;
+    json!({
+        "method": r.method.name(),
+        "seed": r.seed,
+        "points_total": r.points_total,
+        "points_used": r.points_used,
+        "rms_before": num(r.rms_before),
+        "rms_after": num(r.rms_after),
+        "rms_validation": num(r.rms_validation),
+        "folds": r.folds,
+        "iterations": r.iterations,
+        "generations": r.generations,
+        "evaluations": r.evaluations,
+        "total_evaluations": r.total_evaluations,
+        "elapsed_s": num(r.elapsed_s),
+        "converged": r.converged,
+        "unidentifiable": r.unidentifiable,
+        "null_directions": id.null_directions.iter().map(|d| json!({
+            "name": d.name,
+            "terms": d.terms.iter().map(|(n, c)| json!({"parameter": n, "coefficient": num(*c)})).collect::<Vec<_>>(),
+        })).collect::<Vec<_>>(),
+        "rank": id.rank,
+        "condition_number": num(id.condition_number),
+        "smallest_singular_value": num(id.smallest_singular_value),
+        "singular_values": id.singular_values.iter().map(|v| num(*v)).collect::<Vec<_>>(),
+        "outliers": r.outliers,
+        "outliers_excluded": r.outliers_excluded,
+        "residuals_before": r.residuals_before.iter().map(|v| num(*v)).collect::<Vec<_>>(),
+        "residuals_after": r.residuals_after.iter().map(|v| num(*v)).collect::<Vec<_>>(),
+        "history": r.history.iter().map(|h| json!({"step": h.step, "evaluations": h.evaluations, "rms": num(h.rms)})).collect::<Vec<_>>(),
+        "parameters": params_json(&r.params),
+    })
+}
+
+/// Days since 1970-01-01 to (year, month, day), proleptic Gregorian (H. Hinnant's
+/// civil_from_days).
+fn civil_from_days(z: i64) -> (i64, u32, u32) {
+    let z = z + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let y = yoe + era * 400;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = (doy - (153 * mp + 2) / 5 + 1) as u32;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 } as u32;
+    (if m <= 2 { y + 1 } else { y }, m, d)
+}
+
+/// The current time as RFC 3339 UTC, to the second.
+pub(crate) fn now_rfc3339() -> String {
+    let secs = SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs() as i64);
+    let (y, mo, d) = civil_from_days(secs.div_euclid(86_400));
+    let s = secs.rem_euclid(86_400);
+    format!(
+        "{y:04}-{mo:02}-{d:02}T{:02}:{:02}:{:02}Z",
+        s / 3600,
+        (s / 60) % 60,
+        s % 60
+    )
+}
+
+pub(crate) fn calibration_file(r: &Report, nominal: &CalibrationFile) -> CalibrationFile {
+    use serde_norway::{Mapping, Value as Y};
+    let mut cal = nominal.clone();
+    cal.params = r.params;
+    let f = |x: f64| {
+        if x.is_finite() {
+            Y::Number(x.into())
+        } else {
+            Y::Null
+        }
+    };
+    let mut m = Mapping::new();
+    let mut put = |k: &str, v: Y| {
+        m.insert(Y::String(k.into()), v);
+    };
+    put("method", Y::String(r.method.name().into()));
+    put("seed", Y::Number(r.seed.into()));
+    put("when", Y::String(now_rfc3339()));
+    put("points_total", Y::Number((r.points_total as u64).into()));
+    put("points_used", Y::Number((r.points_used as u64).into()));
+    put("rms_before_m", f(r.rms_before));
+    put("rms_after_m", f(r.rms_after));
+    put("rms_validation_m", f(r.rms_validation));
+    put("folds", Y::Number((r.folds as u64).into()));
+    put(
+        "outliers",
+        Y::Sequence(
+            r.outliers
+                .iter()
+                .map(|&i| Y::Number((i as u64).into()))
+                .collect(),
+        ),
+    );
+    put(
+        "unidentifiable_held_at_nominal",
+        Y::Sequence(
+            r.unidentifiable
+                .iter()
+                .map(|s| Y::String(s.clone()))
+                .collect(),
+        ),
+    );
+    put("evaluations", Y::Number(r.total_evaluations.into()));
+    put("elapsed_s", f(r.elapsed_s));
+    cal.metadata.insert("calibration".into(), Y::Mapping(m));
+    cal
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn civil_dates() {
+        assert_eq!(super::civil_from_days(0), (1970, 1, 1));
+        assert_eq!(super::civil_from_days(19_723), (2024, 1, 1));
+        assert_eq!(super::civil_from_days(11_016), (2000, 2, 29));
+    }
+}

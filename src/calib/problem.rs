@@ -1,0 +1,129 @@
+//! The least-squares problem every method shares: residuals of the control points, their
+//! normal equations, and the identifiable subspace the solvers move in.
+
+use crate::csv::ControlPoint;
+use crate::model::{self, Jacobian};
+use crate::params::{Params, N_PARAMS};
+use nalgebra::{DMatrix, DVector, SMatrix, SVector};
+
+/// 24×24 normal matrix JᵀJ (units of the parameters).
+pub(crate) type Normal = SMatrix<f64, N_PARAMS, N_PARAMS>;
+/// 24-vector Jᵀe.
+pub(crate) type Gradient = SVector<f64, N_PARAMS>;
+
+/// Sum of squared residual norms Σ|P_A − P|² (m²).
+pub(crate) fn sum_sq(p: &Params, points: &[ControlPoint]) -> f64 {
+    points
+        .iter()
+        .map(|c| (c.reference - model::position(p, &c.joints)).norm_squared())
+        .sum()
+}
+
+/// The RMS error E = sqrt((1/m) Σ|P_A − P|²) of `p` over `points` (m); NaN for no points.
+pub fn rms(p: &Params, points: &[ControlPoint]) -> f64 {
+    (sum_sq(p, points) / points.len() as f64).sqrt()
+}
+
+/// The residual norm |P_A − P| of each point (m).
+pub fn residual_norms(p: &Params, points: &[ControlPoint]) -> Vec<f64> {
+    points
+        .iter()
+        .map(|c| (c.reference - model::position(p, &c.joints)).norm())
+        .collect()
+}
+
+/// Accumulates the normal equations `A = Σ JᵢᵀJᵢ`, `g = Σ Jᵢᵀeᵢ` (eᵢ = P_A − P) over
+/// `points`; returns Σ|eᵢ|² (m²).
+pub(crate) fn normal_equations(
+    p: &Params,
+    points: &[ControlPoint],
+    a: &mut Normal,
+    g: &mut Gradient,
+) -> f64 {
+    a.fill(0.0);
+    g.fill(0.0);
+    let mut j = Jacobian::zeros();
+    let mut cost = 0.0;
+    for c in points {
+        let pos = model::position_and_jacobian_into(p, &c.joints, &mut j);
+        let e = c.reference - pos;
+        cost += e.norm_squared();
+        // Upper triangle of JᵀJ, column by column (each column of J is a 3-vector).
+        for col in 0..N_PARAMS {
+            let jc = j.fixed_view::<3, 1>(0, col);
+            g[col] += jc.dot(&e);
+            for row in 0..=col {
+                a[(row, col)] += j.fixed_view::<3, 1>(0, row).dot(&jc);
+            }
+        }
+    }
+    for col in 0..N_PARAMS {
+        for row in 0..col {
+            a[(col, row)] = a[(row, col)];
+        }
+    }
+    cost
+}
+
+/// The affine subspace the solvers move in: `p = nominal + basis · z`, with `basis` the
+/// identifiable directions (24×r, physical units per unit of z) and `coords` its
+/// left inverse (r×24), so that unidentifiable directions stay at their nominal values.
+#[derive(Debug, Clone)]
+pub(crate) struct Subspace {
+    pub nominal: Params,
+    pub basis: DMatrix<f64>,
+    pub coords: DMatrix<f64>,
+}
+
+impl Subspace {
+    /// Dimension r.
+    pub fn dim(&self) -> usize {
+        self.basis.ncols()
+    }
+
+    /// The parameters at subspace coordinates `z`.
+    pub fn params(&self, z: &DVector<f64>) -> Params {
+        let d = &self.basis * z;
+        let mut p = self.nominal;
+        for (v, dv) in p.0.iter_mut().zip(d.iter()) {
+            *v += dv;
+        }
+        p
+    }
+
+    /// The coordinates of the projection of `p` onto the subspace (its unidentifiable
+    /// components reset to nominal).
+    pub fn project(&self, p: &Params) -> DVector<f64> {
+        let d = DVector::from_iterator(
+            N_PARAMS,
+            p.0.iter().zip(self.nominal.0.iter()).map(|(a, b)| a - b),
+        );
+        &self.coords * d
+    }
+
+    /// Reduced normal equations `B = WᵀAW`, `h = Wᵀg`.
+    pub fn reduce(&self, a: &Normal, g: &Gradient) -> (DMatrix<f64>, DVector<f64>) {
+        let w = &self.basis;
+        let r = w.ncols();
+        let mut aw = DMatrix::zeros(N_PARAMS, r);
+        for c in 0..r {
+            for i in 0..N_PARAMS {
+                let mut s = 0.0;
+                for k in 0..N_PARAMS {
+                    s += a[(i, k)] * w[(k, c)];
+                }
+                aw[(i, c)] = s;
+            }
+        }
+        let b = w.transpose() * aw;
+        let mut h = DVector::zeros(r);
+        for c in 0..r {
+            let mut s = 0.0;
+            for k in 0..N_PARAMS {
+                s += w[(k, c)] * g[k];
+            }
+            h[c] = s;
+        }
+        (b, h)
+    }
+}
