@@ -10,7 +10,9 @@ pub mod csv;
 pub mod error;
 pub mod model;
 pub mod msgs;
+pub mod pairing;
 pub mod params;
+pub mod sim;
 
 pub use calfile::CalibrationFile;
 pub use csv::ControlPoint;
