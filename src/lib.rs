@@ -6,6 +6,7 @@
 //! Units are SI throughout: metres and radians.
 
 pub mod calfile;
+pub mod calib;
 pub mod csv;
 pub mod diagnostics;
 pub mod error;
@@ -13,8 +14,10 @@ pub mod ingest;
 pub mod model;
 pub mod msgs;
 pub mod nodeconfig;
+pub mod pairing;
 pub mod params;
 pub mod rosargs;
+pub mod sim;
 pub mod srv;
 
 pub use calfile::CalibrationFile;
