@@ -11,6 +11,7 @@ pub mod csv;
 pub mod diagnostics;
 pub mod error;
 pub mod ingest;
+pub mod livecal;
 pub mod model;
 pub mod msgs;
 pub mod nodeconfig;

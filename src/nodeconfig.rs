@@ -43,11 +43,13 @@ pub struct NodeConfig {
     /// Pairing: half-width of the time window around a reference stamp (s).
     pub pairing_window: f64,
     /// Pairing: fastest joint motion still counted as still (rad/s).
-    pub pairing_max_speed: f64,
+    pub pairing_speed_limit: f64,
+    /// Pairing: joint history kept for pairing (s).
+    pub pairing_history: f64,
     /// Default calibration method (`default`, `lm`, `gn`, `ga`).
     pub calibration_method: String,
     /// Seed for the calibration's random parts.
-    pub calibration_seed: i64,
+    pub calibration_seed: u64,
 }
 
 /// Every declared parameter with its default, in declaration order.
@@ -69,7 +71,8 @@ pub fn declared() -> Vec<(&'static str, ParamValue)> {
         ("diagnostics_period", Double(1.0)),
         ("warn_throttle_period", Double(5.0)),
         ("pairing.window", Double(0.05)),
-        ("pairing.max_joint_speed", Double(0.005)),
+        ("pairing.speed_limit", Double(0.002)),
+        ("pairing.history", Double(10.0)),
         ("calibration.method", String("default".into())),
         ("calibration.seed", Integer(1)),
     ]
@@ -194,10 +197,10 @@ impl NodeConfig {
         };
         let calibration_method = string(params, "calibration.method")?;
         let calibration_seed = match get(params, "calibration.seed") {
-            Some(ParamValue::Integer(i)) => *i,
+            Some(ParamValue::Integer(i)) if *i >= 0 => *i as u64,
             other => {
                 return Err(Error::Invalid(format!(
-                    "parameter `calibration.seed`: expected an integer, got {other:?}"
+                    "parameter `calibration.seed`: expected a non-negative integer, got {other:?}"
                 )))
             }
         };
@@ -214,7 +217,8 @@ impl NodeConfig {
             diagnostics_period: positive(params, "diagnostics_period")?,
             warn_period: positive(params, "warn_throttle_period")?,
             pairing_window: positive(params, "pairing.window")?,
-            pairing_max_speed: positive(params, "pairing.max_joint_speed")?,
+            pairing_speed_limit: positive(params, "pairing.speed_limit")?,
+            pairing_history: positive(params, "pairing.history")?,
             calibration_method,
             calibration_seed,
         })

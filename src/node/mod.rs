@@ -8,21 +8,33 @@
 //! services, discovery), a timer thread sends ticks, and the SIGINT/SIGTERM handler
 //! (the `ctrlc` crate) sends a shutdown event into the same channel.
 
+mod calibration;
+mod gather;
 mod wire;
 
 use anyhow::{anyhow, bail, Context as _};
+use armcmm::calib::{self, Method, Options};
 use armcmm::diagnostics::{self, kv, InputStats, Throttle};
 use armcmm::ingest::{JointMatcher, ReferenceChecker, Rejection};
+use armcmm::livecal;
 use armcmm::msgs::{
     DiagnosticArray, Header, Point, PointStamped, TFMessage, Time, Transform, TransformStamped,
     Vector3,
 };
 use armcmm::nodeconfig::{self, NodeConfig};
+use armcmm::pairing::{PairingConfig, ReferenceSample};
 use armcmm::rosargs::{self, RosArgs};
+use armcmm::srv::{CalibrateRequest, CalibrateResponse, TriggerRequest, TriggerResponse};
 use armcmm::{model, msgs::JointState, CalibrationFile};
 use futures::StreamExt;
-use ros2_client::{Context, ContextOptions, MessageTypeName, Name, NodeName, NodeOptions};
-use std::time::{Duration, SystemTime, UNIX_EPOCH};
+use gather::{Gatherer, Settled};
+use ros2_client::{
+    Context, ContextOptions, MessageTypeName, Name, NodeName, NodeOptions, Publisher, RmwRequestId,
+    Server, ServiceMapping, ServiceTypeName,
+};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 use wire::*;
 
 /// Default node name.
@@ -48,6 +60,28 @@ fn now_time() -> Time {
 enum Event {
     Tick,
     Shutdown,
+    CalibrationProgress(String),
+    CalibrationDone(Box<calibration::Done>),
+}
+
+type TriggerServer = Server<Wire<TriggerRequest>, Wire<TriggerResponse>>;
+type CalibrateServer = Server<Wire<CalibrateRequest>, Wire<CalibrateResponse>>;
+
+/// A calibration in progress.
+struct Job {
+    id: RmwRequestId,
+    apply: bool,
+    method: Method,
+    started: Instant,
+    last_progress: String,
+}
+
+/// The last calibration's outcome, for diagnostics.
+struct LastResult {
+    summary: String,
+    rms_after: f64,
+    rms_validation: f64,
+    applied: bool,
 }
 
 /// The node's startup: everything resolved from the command line and the environment.
@@ -108,9 +142,82 @@ struct Live {
     throttle: Throttle,
     publish_failures: u64,
     window_rejected_base: u64,
+    gather: Gatherer,
+    /// `~/capture_point` requests waiting for their reference reading's verdict.
+    pending_captures: Vec<(RmwRequestId, i64)>,
+    job: Option<Job>,
+    last_result: Option<LastResult>,
+    /// RMS of the calibration in use over the control points (m), and for which points.
+    rms_current: (u64, f64),
+}
+
+fn trigger_reply(server: &TriggerServer, id: RmwRequestId, success: bool, message: String) {
+    if success {
+        log::info!("{message}");
+    } else {
+        log::warn!("{message}");
+    }
+    if let Err(e) = server.send_response(id, Wire(TriggerResponse { success, message })) {
+        log::warn!("cannot send a service reply: {e:?}");
+    }
 }
 
 impl Live {
+    /// Hands out the pairer's verdicts: points are counted and logged, waiting captures
+    /// answered.
+    fn settle(&mut self, capture: &TriggerServer) {
+        for s in self.gather.poll() {
+            let (stamp_ns, ok, text) = match s {
+                Settled::Added { stamp_ns, index } => {
+                    let cp = &self.gather.points[index];
+                    let residual =
+                        (model::position(&self.cal.params, &cp.joints) - cp.reference).norm();
+                    (
+                        stamp_ns,
+                        true,
+                        format!(
+                            "control point {} captured (residual {:.1} um with the calibration in use)",
+                            index + 1,
+                            residual * 1e6
+                        ),
+                    )
+                }
+                Settled::Rejected { stamp_ns, reason } => (
+                    stamp_ns,
+                    false,
+                    format!("reference point not used as a control point: {reason}"),
+                ),
+            };
+            if let Some(k) = self
+                .pending_captures
+                .iter()
+                .position(|(_, t)| *t == stamp_ns)
+            {
+                let (id, _) = self.pending_captures.remove(k);
+                trigger_reply(capture, id, ok, text);
+            } else if ok {
+                log::info!("{text}");
+            } else {
+                let key = format!("pairing:{text}");
+                if let Some(held) = self.throttle.allow(&key, now_s()) {
+                    log::warn!("{text} ({held} more like it since the last warning)");
+                }
+            }
+        }
+    }
+
+    fn rms_current(&mut self) -> f64 {
+        if self.rms_current.0 != self.gather.generation || self.rms_current.1.is_nan() {
+            let r = if self.gather.points.is_empty() {
+                f64::NAN
+            } else {
+                calib::rms(&self.cal.params, &self.gather.points)
+            };
+            self.rms_current = (self.gather.generation, r);
+        }
+        self.rms_current.1
+    }
+
     fn warn_rejection(&mut self, topic: &str, r: &Rejection) {
         let key = format!("{topic}:{}", r.reason.key());
         if let Some(held) = self.throttle.allow(&key, now_s()) {
@@ -124,7 +231,11 @@ impl Live {
     }
 
     /// The probe position for a joint state, or `None` if the message is not usable.
-    fn on_joint_state(&mut self, js: &JointState, topic: &str) -> Option<(Time, Point)> {
+    fn on_joint_state(
+        &mut self,
+        js: &JointState,
+        topic: &str,
+    ) -> Option<(Time, Point, armcmm::Joints)> {
         let q = match self.matcher.extract(js) {
             Ok(q) => q,
             Err(r) => {
@@ -152,6 +263,7 @@ impl Live {
                 y: p.y,
                 z: p.z,
             },
+            q,
         ))
     }
 
@@ -166,13 +278,44 @@ impl Live {
         jv.push(kv("publish_failures", self.publish_failures.to_string()));
         let (rrate, rlag) = self.refs_in.roll(now);
         let rv = self.refs_in.key_values("", rrate, rlag);
-        let cal_values = vec![
+        let rms = self.rms_current();
+        let report = self.gather.report().clone();
+        let mut rv = rv;
+        rv.push(kv("paired", report.paired.to_string()));
+        rv.push(kv("pending", report.pending().to_string()));
+        for (r, n) in armcmm::pairing::Rejection::ALL.iter().zip(report.rejected) {
+            rv.push(kv(format!("unpaired_{}", r.name()), n.to_string()));
+        }
+        let mut cal_values = vec![
             kv(
                 "calibration_file",
                 self.cfg.calibration_file.display().to_string(),
             ),
             kv("base_frame", self.cfg.base_frame.clone()),
+            kv("control_points", self.gather.points.len().to_string()),
+            kv("rms_in_use_m", format!("{rms:e}")),
+            kv(
+                "running",
+                match &self.job {
+                    Some(j) => format!(
+                        "{} for {:.1} s: {}",
+                        j.method,
+                        j.started.elapsed().as_secs_f64(),
+                        j.last_progress
+                    ),
+                    None => "no".into(),
+                },
+            ),
         ];
+        if let Some(r) = &self.last_result {
+            cal_values.push(kv("last_result", r.summary.clone()));
+            cal_values.push(kv("last_rms_after_m", format!("{:e}", r.rms_after)));
+            cal_values.push(kv(
+                "last_rms_validation_m",
+                format!("{:e}", r.rms_validation),
+            ));
+            cal_values.push(kv("last_applied", r.applied.to_string()));
+        }
         DiagnosticArray {
             header: Header {
                 stamp: now_time(),
@@ -190,7 +333,14 @@ impl Live {
                 diagnostics::status(
                     diagnostics::level::OK,
                     "armcmm: calibration",
-                    "calibration in use".into(),
+                    match &self.job {
+                        Some(_) => "calibrating".into(),
+                        None => format!(
+                            "{} control points, rms {:.1} um with the calibration in use",
+                            self.gather.points.len(),
+                            rms * 1e6
+                        ),
+                    },
                     hardware_id,
                     cal_values,
                 ),
@@ -304,6 +454,51 @@ pub fn run(raw: Vec<String>) -> anyhow::Result<()> {
         .create_subscription::<PointStamped>(&ref_topic, Some(sensor_subscription()))
         .map_err(|e| anyhow!("subscription reference_point: {e:?}"))?;
 
+    // Services.
+    let mapping = match cfg.service_mapping {
+        nodeconfig::ServiceMappingChoice::Enhanced => ServiceMapping::Enhanced,
+        nodeconfig::ServiceMappingChoice::Cyclone => ServiceMapping::Cyclone,
+    };
+    let trigger_type =
+        ServiceTypeName::new(armcmm::srv::TRIGGER_TYPE.0, armcmm::srv::TRIGGER_TYPE.1);
+    let capture_srv: TriggerServer = node
+        .create_server(
+            mapping,
+            &resolve("~/capture_point")?,
+            &trigger_type,
+            service_qos(),
+            service_qos(),
+        )
+        .map_err(|e| anyhow!("service ~/capture_point: {e:?}"))?;
+    let clear_srv: TriggerServer = node
+        .create_server(
+            mapping,
+            &resolve("~/clear_points")?,
+            &trigger_type,
+            service_qos(),
+            service_qos(),
+        )
+        .map_err(|e| anyhow!("service ~/clear_points: {e:?}"))?;
+    let calibrate_srv: CalibrateServer = node
+        .create_server(
+            mapping,
+            &resolve("~/calibrate")?,
+            &ServiceTypeName::new(armcmm::srv::CALIBRATE_TYPE.0, armcmm::srv::CALIBRATE_TYPE.1),
+            service_qos(),
+            service_qos(),
+        )
+        .map_err(|e| anyhow!("service ~/calibrate: {e:?}"))?;
+    let progress_topic = node
+        .create_topic(
+            &resolve("~/calibration_progress")?,
+            MessageTypeName::new("std_msgs", "String"),
+            &reliable_publisher(10),
+        )
+        .map_err(|e| anyhow!("topic ~/calibration_progress: {e:?}"))?;
+    let progress_pub: Publisher<String> = node
+        .create_publisher(&progress_topic, Some(reliable_publisher(10)))
+        .map_err(|e| anyhow!("publisher ~/calibration_progress: {e:?}"))?;
+
     // The Spinner serves parameters and discovery; it must be polled.
     let spinner = node
         .spinner()
@@ -319,11 +514,11 @@ pub fn run(raw: Vec<String>) -> anyhow::Result<()> {
 
     {
         let tx = events_tx.clone();
-        let period = Duration::from_secs_f64(cfg.diagnostics_period);
+        // Ticks drive diagnostics (every `diagnostics_period`) and pairing expiry (10 Hz).
         std::thread::Builder::new()
             .name("ticker".into())
             .spawn(move || loop {
-                std::thread::sleep(period);
+                std::thread::sleep(Duration::from_millis(100));
                 if tx.send_blocking(Event::Tick).is_err() {
                     break;
                 }
@@ -331,13 +526,28 @@ pub fn run(raw: Vec<String>) -> anyhow::Result<()> {
             .context("cannot start the timer thread")?;
     }
 
+    let node_fq = NodeName::new(&ns, &name).map_err(|e| anyhow!("{e:?}"))?;
     log::info!(
-        "{hardware_id}: domain {domain_id}, calibration {}, joint_states {}, probe/position in frame `{}`",
+        "{hardware_id}: domain {domain_id}, calibration {}, {} -> {} (frame `{}`), services {} ({:?} mapping)",
         cfg.calibration_file.display(),
-        js_name.to_dds_name("rt", &NodeName::new(&ns, &name).map_err(|e| anyhow!("{e:?}"))?, ""),
-        cfg.base_frame
+        js_name.to_dds_name("rt", &node_fq, ""),
+        resolve("probe/position")?.to_dds_name("rt", &node_fq, ""),
+        cfg.base_frame,
+        resolve("~/calibrate")?.to_dds_name("rq", &node_fq, "Request"),
+        mapping,
     );
 
+    let gather = Gatherer::new(
+        PairingConfig {
+            window: cfg.pairing_window,
+            speed_limit: cfg.pairing_speed_limit,
+            history: cfg.pairing_history,
+            max_samples: 100_000,
+            frame: None, // checked by ReferenceChecker
+        },
+        cfg.points_file.clone(),
+    )?;
+    let cancel = Arc::new(AtomicBool::new(false));
     let mut live = Live {
         matcher: JointMatcher::new(&cfg.joint_names)?,
         refcheck: ReferenceChecker::new(&cfg.reference_frame),
@@ -346,23 +556,33 @@ pub fn run(raw: Vec<String>) -> anyhow::Result<()> {
         refs_in: InputStats::default(),
         publish_failures: 0,
         window_rejected_base: 0,
+        gather,
+        pending_captures: Vec::new(),
+        job: None,
+        last_result: None,
+        rms_current: (u64::MAX, f64::NAN),
         cfg,
         cal,
     };
     live.joints_in.roll(now_s());
     live.refs_in.roll(now_s());
+    let diag_period = Duration::from_secs_f64(live.cfg.diagnostics_period);
+    let mut next_diag = Instant::now() + diag_period;
 
     let js_topic_name = "joint_states";
     let result: anyhow::Result<()> = futures::executor::block_on(async {
         let js_stream = js_sub.async_stream();
         let ref_stream = ref_sub.async_stream();
         let events = events_rx.clone();
+        let mut capture_stream = capture_srv.receive_request_stream();
+        let mut clear_stream = clear_srv.receive_request_stream();
+        let mut calibrate_stream = calibrate_srv.receive_request_stream();
         futures::pin_mut!(js_stream, ref_stream, events);
         loop {
             futures::select_biased! {
                 m = js_stream.select_next_some() => match m {
                     Ok((js, _info)) => {
-                        if let Some((stamp, point)) = live.on_joint_state(&js, js_topic_name) {
+                        if let Some((stamp, point, q)) = live.on_joint_state(&js, js_topic_name) {
                             let header = Header { stamp, frame_id: live.cfg.base_frame.clone() };
                             if pos_pub.publish(PointStamped { header: header.clone(), point }).is_err() {
                                 live.publish_failures += 1;
@@ -380,13 +600,27 @@ pub fn run(raw: Vec<String>) -> anyhow::Result<()> {
                                     live.publish_failures += 1;
                                 }
                             }
+                            live.gather.push_joints(stamp.to_nanos(), q);
+                            live.settle(&capture_srv);
                         }
                     }
                     Err(e) => log::warn!("joint_states: cannot read a sample: {e:?}"),
                 },
                 m = ref_stream.select_next_some() => match m {
                     Ok((p, _info)) => match live.refcheck.check(&p) {
-                        Ok((stamp, _point)) => live.refs_in.accept(now_s(), stamp.as_secs_f64()),
+                        Ok((stamp, point)) => {
+                            live.refs_in.accept(now_s(), stamp.as_secs_f64());
+                            let r = ReferenceSample {
+                                stamp_ns: stamp.to_nanos(),
+                                point,
+                                frame_id: p.header.frame_id.clone(),
+                            };
+                            if live.cfg.auto_capture {
+                                live.gather.push_reference(r);
+                            } else {
+                                live.gather.held = Some(r);
+                            }
+                        }
                         Err(r) => {
                             live.refs_in.reject(r.reason);
                             live.warn_rejection("reference_point", &r);
@@ -394,15 +628,79 @@ pub fn run(raw: Vec<String>) -> anyhow::Result<()> {
                     },
                     Err(e) => log::warn!("reference_point: cannot read a sample: {e:?}"),
                 },
+                req = capture_stream.select_next_some() => match req {
+                    Ok((id, _)) => {
+                        if live.cfg.auto_capture {
+                            trigger_reply(&capture_srv, id, false, format!(
+                                "auto_capture is on: every reference point is captured ({} control points); \
+                                 start with -p auto_capture:=false to capture on demand",
+                                live.gather.points.len()));
+                        } else if let Some(r) = live.gather.held.take() {
+                            live.pending_captures.push((id, r.stamp_ns));
+                            live.gather.push_reference(r);
+                            live.settle(&capture_srv);
+                        } else {
+                            trigger_reply(&capture_srv, id, false,
+                                "no reference reading since the last capture".into());
+                        }
+                    }
+                    Err(e) => log::warn!("~/capture_point: bad request: {e:?}"),
+                },
+                req = clear_stream.select_next_some() => match req {
+                    Ok((id, _)) => {
+                        if live.job.is_some() {
+                            trigger_reply(&clear_srv, id, false,
+                                "busy: a calibration is running on the current points".into());
+                        } else {
+                            match live.gather.clear() {
+                                Ok((n, aside)) => trigger_reply(&clear_srv, id, true, match aside {
+                                    Some(p) => format!("cleared {n} control points (recording kept as {})", p.display()),
+                                    None => format!("cleared {n} control points"),
+                                }),
+                                Err(e) => trigger_reply(&clear_srv, id, false, format!("cannot clear: {e:#}")),
+                            }
+                        }
+                    }
+                    Err(e) => log::warn!("~/clear_points: bad request: {e:?}"),
+                },
+                req = calibrate_stream.select_next_some() => match req {
+                    Ok((id, Wire(req))) => live.start_calibration(id, req, &calibrate_srv, &events_tx, &cancel),
+                    Err(e) => log::warn!("~/calibrate: bad request: {e:?}"),
+                },
                 ev = events.next() => match ev {
                     Some(Event::Tick) => {
-                        let d = live.diagnostics(&hardware_id);
-                        if diag_pub.publish(d).is_err() {
-                            live.publish_failures += 1;
+                        live.gather.expire();
+                        live.settle(&capture_srv);
+                        if Instant::now() >= next_diag {
+                            next_diag += diag_period;
+                            if next_diag < Instant::now() {
+                                next_diag = Instant::now() + diag_period;
+                            }
+                            let d = live.diagnostics(&hardware_id);
+                            if diag_pub.publish(d).is_err() {
+                                live.publish_failures += 1;
+                            }
+                        }
+                    }
+                    Some(Event::CalibrationProgress(line)) => {
+                        log::info!("calibrate: {line}");
+                        if let Some(j) = live.job.as_mut() {
+                            j.last_progress = line.clone();
+                        }
+                        let _ = progress_pub.publish(line);
+                    }
+                    Some(Event::CalibrationDone(done)) => {
+                        let resp = live.finish_calibration(*done);
+                        let _ = progress_pub.publish(format!("done: {}", resp.message));
+                        if let Some(job) = live.job.take() {
+                            if let Err(e) = calibrate_srv.send_response(job.id, Wire(resp)) {
+                                log::warn!("~/calibrate: cannot send the reply: {e:?}");
+                            }
                         }
                     }
                     Some(Event::Shutdown) | None => {
                         log::info!("shutting down");
+                        cancel.store(true, Ordering::Relaxed);
                         return Ok(());
                     }
                 },
@@ -413,4 +711,180 @@ pub fn run(raw: Vec<String>) -> anyhow::Result<()> {
     drop(events_tx);
     let _ = spin_thread.join();
     result
+}
+
+impl Live {
+    fn start_calibration(
+        &mut self,
+        id: RmwRequestId,
+        req: CalibrateRequest,
+        server: &CalibrateServer,
+        tx: &async_channel::Sender<Event>,
+        cancel: &Arc<AtomicBool>,
+    ) {
+        let refuse = |message: String| {
+            log::warn!("~/calibrate: {message}");
+            let resp = CalibrateResponse {
+                success: false,
+                message,
+                rms_before: f64::NAN,
+                rms_after: f64::NAN,
+                rms_validation: f64::NAN,
+                ..Default::default()
+            };
+            if let Err(e) = server.send_response(id, Wire(resp)) {
+                log::warn!("~/calibrate: cannot send the reply: {e:?}");
+            }
+        };
+        if let Some(j) = &self.job {
+            return refuse(format!(
+                "busy: a {} calibration has been running for {:.1} s; try again when it is done",
+                j.method,
+                j.started.elapsed().as_secs_f64()
+            ));
+        }
+        let method_text = if req.method.trim().is_empty() {
+            self.cfg.calibration_method.clone()
+        } else {
+            req.method.clone()
+        };
+        let method: Method = match method_text.parse() {
+            Ok(m) => m,
+            Err(e) => return refuse(format!("{e}")),
+        };
+        let opts = Options {
+            method,
+            seed: self.cfg.calibration_seed,
+            ..Options::default()
+        };
+        let points = self.gather.points.clone();
+        log::info!(
+            "~/calibrate: {method} over {} control points (apply: {})",
+            points.len(),
+            req.apply
+        );
+        if let Err(e) =
+            calibration::spawn(self.cal.clone(), points, opts, tx.clone(), cancel.clone())
+        {
+            return refuse(format!("cannot start the calibration thread: {e}"));
+        }
+        self.job = Some(Job {
+            id,
+            apply: req.apply,
+            method,
+            started: Instant::now(),
+            last_progress: String::new(),
+        });
+    }
+
+    /// The reply for a finished calibration; applies and persists it if asked and it
+    /// validates.
+    fn finish_calibration(&mut self, done: calibration::Done) -> CalibrateResponse {
+        let apply = self.job.as_ref().map(|j| j.apply).unwrap_or(false);
+        let report = match done.result {
+            Ok(r) => r,
+            Err(e) => {
+                let message = format!("calibration failed: {e}");
+                log::warn!("~/calibrate: {message}");
+                self.last_result = Some(LastResult {
+                    summary: message.clone(),
+                    rms_after: f64::NAN,
+                    rms_validation: f64::NAN,
+                    applied: false,
+                });
+                return CalibrateResponse {
+                    success: false,
+                    message,
+                    points_used: 0,
+                    rms_before: if done.points.is_empty() {
+                        f64::NAN
+                    } else {
+                        calib::rms(&done.start.params, &done.points)
+                    },
+                    rms_after: f64::NAN,
+                    rms_validation: f64::NAN,
+                    unidentifiable: Vec::new(),
+                };
+            }
+        };
+        // The calibration in use, on the same points the new one was fitted to.
+        let used: Vec<_> = done
+            .points
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| !(report.outliers_excluded && report.outliers.contains(i)))
+            .map(|(_, p)| *p)
+            .collect();
+        let rms_current = calib::rms(&done.start.params, &used);
+        let summary = format!(
+            "{} on {} of {} points in {:.1} s: rms {:.2} -> {:.2} um, cross-validated {:.2} um (in use: {:.2} um)",
+            report.method,
+            report.points_used,
+            report.points_total,
+            done.elapsed.as_secs_f64(),
+            report.rms_before * 1e6,
+            report.rms_after * 1e6,
+            report.rms_validation * 1e6,
+            rms_current * 1e6
+        );
+        let verdict = livecal::validates(report.rms_validation, rms_current);
+        let (success, message, applied) = match (apply, verdict) {
+            (false, Ok(())) => (
+                true,
+                format!("{summary}; validates, not applied (apply: false)"),
+                false,
+            ),
+            (false, Err(why)) => (
+                true,
+                format!("{summary}; would not be applied: {why}"),
+                false,
+            ),
+            (true, Err(why)) => (false, format!("{summary}; NOT applied: {why}"), false),
+            (true, Ok(())) => {
+                let new_file = report.calibration_file(&done.start);
+                match livecal::persist_with_backup(&self.cfg.calibration_file, &new_file) {
+                    Ok(backup) => {
+                        self.cal = new_file;
+                        self.rms_current = (u64::MAX, f64::NAN);
+                        (
+                            true,
+                            format!(
+                                "{summary}; applied and written to {}{}",
+                                self.cfg.calibration_file.display(),
+                                backup
+                                    .map(|b| format!(" (previous kept as {})", b.display()))
+                                    .unwrap_or_default()
+                            ),
+                            true,
+                        )
+                    }
+                    Err(e) => (
+                        false,
+                        format!("{summary}; NOT applied: cannot write the calibration file: {e}"),
+                        false,
+                    ),
+                }
+            }
+        };
+        if success {
+            log::info!("~/calibrate: {message}");
+        } else {
+            log::warn!("~/calibrate: {message}");
+        }
+        self.last_result = Some(LastResult {
+            summary: message.clone(),
+            rms_after: report.rms_after,
+            rms_validation: report.rms_validation,
+            applied,
+        });
+        CalibrateResponse {
+            success,
+            message,
+            points_used: report.points_used as u32,
+            rms_before: rms_current,
+            rms_after: report.rms_after,
+            rms_validation: report.rms_validation,
+            unidentifiable: report.unidentifiable.clone(),
+        }
+    }
 }

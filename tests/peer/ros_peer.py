@@ -255,6 +255,7 @@ class Peer:
                             repr(s.point.x),
                             repr(s.point.y),
                             repr(s.point.z),
+                            time.time(),
                         ]
                     )
             for s in self.tf_r.take(N=500):
@@ -301,39 +302,48 @@ class Peer:
         return False
 
     def call(self, step):
+        """Sends `count` (default 1) requests back to back, then waits for every reply."""
         w, r, req_t = self.service(step["service"], step["type"])
         if not self.wait_matched(w, step.get("match_timeout", 10)):
             raise SystemExit(f"service {step['service']}: no server matched")
         time.sleep(0.2)  # let the server's reply writer match our reader too
-        self.seq += 1
-        fields = {"client_guid": self.guid, "seq": self.seq}
+        fields = {}
         if step["type"] == "trigger":
             fields["structure_needs_at_least_one_member"] = 0
         else:
             fields["method"] = step.get("method", "default")
             fields["apply"] = bool(step.get("apply", False))
         t0 = time.time()
-        w.write(req_t(**fields))
+        waiting = []
+        for _ in range(step.get("count", 1)):
+            self.seq += 1
+            waiting.append(self.seq)
+            w.write(req_t(client_guid=self.guid, seq=self.seq, **fields))
         end = t0 + step.get("timeout", 10)
-        while time.time() < end:
+        while waiting and time.time() < end:
             for s in r.take(N=10):
-                if s.client_guid == self.guid and s.seq == self.seq:
+                if s.client_guid == self.guid and s.seq in waiting:
+                    waiting.remove(s.seq)
                     d = {k: getattr(s, k) for k in s.__dataclass_fields__}
                     for k in ("rms_before", "rms_after", "rms_validation"):
                         if k in d:
                             d[k] = repr(d[k])
-                    d["unidentifiable"] = list(d.get("unidentifiable", []))
+                    if "unidentifiable" in d:
+                        d["unidentifiable"] = list(d["unidentifiable"])
                     d["service"] = step["service"]
                     d["elapsed_s"] = time.time() - t0
+                    with self.lock:
+                        d["positions_so_far"] = len(self.result["positions"])
                     self.result["calls"].append(d)
-                    return
             time.sleep(0.005)
-        raise SystemExit(f"service {step['service']}: no reply in {step.get('timeout', 10)} s")
+        if waiting:
+            raise SystemExit(f"service {step['service']}: no reply in {step.get('timeout', 10)} s")
 
     def stream(self, step):
         if not self.wait_matched(self.js_w, 10):
             raise SystemExit("joint_states: no subscriber matched")
         time.sleep(0.3)
+        want = step.get("expect", 0) + len(self.result["positions"])
         period = 1.0 / step.get("rate", 1000.0)
         start = time.time()
         n = 0
@@ -365,7 +375,6 @@ class Peer:
         self.result["published"] = n
         self.result["publish_s"] = time.time() - start
         end = time.time() + step.get("timeout", 30)
-        want = step.get("expect", 0)
         while time.time() < end:
             with self.lock:
                 if len(self.result["positions"]) >= want:
@@ -410,6 +419,11 @@ class Peer:
                 self.call(step)
             elif op == "stream":
                 self.stream(step)
+            elif op == "stream_bg":
+                self.bg = threading.Thread(target=self.stream, args=(step,))
+                self.bg.start()
+            elif op == "join_bg":
+                self.bg.join()
             elif op == "sleep":
                 time.sleep(step["s"])
             elif op == "diagnostics":

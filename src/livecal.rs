@@ -1,0 +1,153 @@
+//! Replacing the calibration in use while the node runs: when a new result may replace the
+//! current one, writing it so that no good calibration is ever lost (the previous file
+//! kept beside it as `<file>.bak`, both written atomically), and recording the gathered
+//! control points (CSV, readable by `armcmm calibrate --points`).
+
+use crate::calfile::{write_atomic, CalibrationFile};
+use crate::csv::{self, ControlPoint};
+use crate::error::{Error, Result};
+use std::path::{Path, PathBuf};
+
+/// Whether a new calibration may replace the one in use: its cross-validated (held-out)
+/// RMS must be finite and no worse than the RMS of the calibration in use on the same
+/// points (m). `Err` says why not.
+pub fn validates(rms_validation: f64, rms_current: f64) -> std::result::Result<(), String> {
+    if !rms_validation.is_finite() {
+        return Err("no cross-validated RMS (too few points for validation)".into());
+    }
+    if !rms_current.is_finite() {
+        return Ok(());
+    }
+    if rms_validation <= rms_current {
+        Ok(())
+    } else {
+        Err(format!(
+            "cross-validated RMS {:.1} um is worse than the calibration in use ({:.1} um)",
+            rms_validation * 1e6,
+            rms_current * 1e6
+        ))
+    }
+}
+
+/// The backup path of `path`: `<path>.bak`.
+pub fn backup_path(path: &Path) -> PathBuf {
+    let mut s = path.as_os_str().to_owned();
+    s.push(".bak");
+    PathBuf::from(s)
+}
+
+/// Writes `new` to `path`, first copying the current file (if any) to `<path>.bak`; both
+/// writes are atomic, so at every moment `path` holds a complete calibration. Returns the
+/// backup path if one was written.
+pub fn persist_with_backup(path: &Path, new: &CalibrationFile) -> Result<Option<PathBuf>> {
+    let backup = match std::fs::read(path) {
+        Ok(old) => {
+            let b = backup_path(path);
+            write_atomic(&b, &old)?;
+            Some(b)
+        }
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
+        Err(e) => return Err(Error::io(path, e)),
+    };
+    new.write_atomic(path)?;
+    Ok(backup)
+}
+
+/// Writes all `points` to `path` atomically (CSV with the control-point header).
+pub fn record_points(path: &Path, points: &[ControlPoint]) -> Result<()> {
+    let mut buf = Vec::new();
+    csv::write_control_points(&mut buf, points).map_err(|e| Error::io(path, e))?;
+    write_atomic(path, &buf)
+}
+
+/// Reads previously recorded points; none if the file does not exist.
+pub fn load_points(path: &Path) -> Result<Vec<ControlPoint>> {
+    match std::fs::File::open(path) {
+        Ok(f) => csv::read_control_points(std::io::BufReader::new(f), &path.display().to_string()),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(Vec::new()),
+        Err(e) => Err(Error::io(path, e)),
+    }
+}
+
+/// Moves a recording out of the way before a new gathering starts: `<stem>.<tag>.csv`
+/// beside it (nothing is deleted). Returns the new path, or `None` if there was no file.
+pub fn set_aside(path: &Path, tag: &str) -> Result<Option<PathBuf>> {
+    if !path.exists() {
+        return Ok(None);
+    }
+    let stem = path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let ext = path
+        .extension()
+        .map(|s| format!(".{}", s.to_string_lossy()))
+        .unwrap_or_default();
+    let mut n = 0;
+    loop {
+        let suffix = if n == 0 {
+            String::new()
+        } else {
+            format!("-{n}")
+        };
+        let target = path.with_file_name(format!("{stem}.{tag}{suffix}{ext}"));
+        if !target.exists() {
+            std::fs::rename(path, &target).map_err(|e| Error::io(path, e))?;
+            return Ok(Some(target));
+        }
+        n += 1;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::Params;
+    use nalgebra::Vector3;
+
+    fn tmp(tag: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("armcmm-livecal-{tag}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    #[test]
+    fn acceptance_rule() {
+        assert!(validates(1e-5, 2e-5).is_ok());
+        assert!(validates(2e-5, 2e-5).is_ok());
+        assert!(validates(3e-5, 2e-5).unwrap_err().contains("worse"));
+        assert!(validates(f64::NAN, 2e-5).is_err());
+    }
+
+    #[test]
+    fn persist_keeps_the_previous_file() {
+        let d = tmp("persist");
+        let p = d.join("cal.yaml");
+        let a = CalibrationFile::new(Params([0.1; 24]));
+        let b = CalibrationFile::new(Params([0.2; 24]));
+        assert_eq!(persist_with_backup(&p, &a).unwrap(), None);
+        let bak = persist_with_backup(&p, &b).unwrap().unwrap();
+        assert_eq!(CalibrationFile::read(&p).unwrap(), b);
+        assert_eq!(CalibrationFile::read(&bak).unwrap(), a);
+    }
+
+    #[test]
+    fn points_round_trip_and_set_aside() {
+        let d = tmp("points");
+        let p = d.join("cal.points.csv");
+        assert!(load_points(&p).unwrap().is_empty());
+        let pts = vec![ControlPoint {
+            joints: [0.1, -0.2, 0.3, 1.0 / 3.0, 0.5, -0.6],
+            reference: Vector3::new(0.7, 0.8, 0.9),
+        }];
+        record_points(&p, &pts).unwrap();
+        assert_eq!(load_points(&p).unwrap(), pts);
+        let a = set_aside(&p, "cleared").unwrap().unwrap();
+        assert!(!p.exists());
+        record_points(&p, &pts).unwrap();
+        let b = set_aside(&p, "cleared").unwrap().unwrap();
+        assert_ne!(a, b);
+        assert_eq!(load_points(&b).unwrap(), pts);
+    }
+}
