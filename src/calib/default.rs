@@ -19,7 +19,7 @@ use nalgebra::DVector;
 use rand::{Rng, SeedableRng};
 
 /// LM iterations per start before the best start is polished.
-const SCREEN_ITERATIONS: usize = 6;
+const SCREEN_ITERATIONS: usize = 4;
 
 /// The first 24 primes: Halton bases, one per parameter.
 const PRIMES: [u64; N_PARAMS] = [
@@ -96,6 +96,7 @@ pub(crate) fn run(
             LocalSettings {
                 method: Local::LevenbergMarquardt,
                 max_iterations: SCREEN_ITERATIONS.min(max_iterations),
+                initial_damping: lsq::COLD,
                 stage,
                 evaluations_before: evaluations_before + evals,
                 progress,
@@ -116,6 +117,7 @@ pub(crate) fn run(
         LocalSettings {
             method: Local::LevenbergMarquardt,
             max_iterations,
+            initial_damping: lsq::WARM,
             stage,
             evaluations_before: evaluations_before + evals,
             progress,

@@ -146,7 +146,14 @@ pub fn identifiability_of_poses(
         };
         jac.column_mut(c).scale_mut(s);
     }
-    let svd = jac.svd(false, true);
+    // Householder QR first, then the SVD of the small triangular factor: the same singular
+    // values and right vectors, several times cheaper than an SVD of the tall matrix.
+    let r_factor = if jac.nrows() > N_PARAMS {
+        jac.qr().r()
+    } else {
+        jac
+    };
+    let svd = r_factor.svd(false, true);
     let v_t = svd
         .v_t
         .ok_or_else(|| Error::Calibration("SVD of the Jacobian failed".into()))?;
@@ -186,10 +193,10 @@ pub fn identifiability_of_poses(
 }
 
 /// The rank the model supports at `params` for generic poses: the identifiability rank on
-/// 64 poses drawn uniformly (fixed seed) over the full circle of every joint.
+/// 32 poses drawn uniformly (fixed seed) over the full circle of every joint.
 pub fn generic_rank(params: &Params, tolerance: f64) -> Result<usize> {
     let mut rng = rand::rngs::StdRng::seed_from_u64(0x5eed_a7c3);
-    let poses: Vec<Joints> = (0..64)
+    let poses: Vec<Joints> = (0..32)
         .map(|_| {
             std::array::from_fn(|_| rng.gen_range(-std::f64::consts::PI..std::f64::consts::PI))
         })

@@ -9,7 +9,7 @@
 //! a Cholesky failure (a cross-validation fold with too few points) falls back to a
 //! truncated-SVD solve.
 
-use super::problem::{normal_equations, sum_sq, Gradient, Normal, Subspace};
+use super::problem::{normal_equations, sum_sq, Gradient, Normal, Subspace, Workspace};
 use super::{HistoryPoint, Progress, Stage};
 use crate::csv::ControlPoint;
 use crate::error::{Error, Result};
@@ -29,6 +29,9 @@ pub(crate) enum Local {
 pub(crate) struct LocalSettings<'a> {
     pub method: Local,
     pub max_iterations: usize,
+    /// LM: initial damping relative to the largest diagonal entry of the reduced normal
+    /// matrix (Nielsen's tau): 1e-3 from an uncertain start, tiny from a warm one.
+    pub initial_damping: f64,
     pub stage: Stage,
     /// Evaluations before this solve (for progress and history).
     pub evaluations_before: u64,
@@ -47,6 +50,11 @@ pub(crate) struct LocalResult {
     pub converged: bool,
     pub history: Vec<HistoryPoint>,
 }
+
+/// Initial LM damping from a cold start.
+pub(crate) const COLD: f64 = 1e-3;
+/// Initial LM damping from a warm start (a previous fit of nearly the same points).
+pub(crate) const WARM: f64 = 1e-9;
 
 /// Relative cost decrease below which the iteration has converged.
 const FTOL: f64 = 1e-15;
@@ -78,7 +86,8 @@ pub(crate) fn solve(
     let mut g = Gradient::zeros();
     let mut z = z0;
     let mut params = sub.params(&z);
-    let mut cost = normal_equations(&params, points, &mut a, &mut g);
+    let mut ws = Workspace::default();
+    let mut cost = normal_equations(&params, points, &mut ws, &mut a, &mut g);
     let mut evals: u64 = 1;
     let rms = |c: f64| (c / m).sqrt();
     let mut history = vec![HistoryPoint {
@@ -92,7 +101,7 @@ pub(crate) fn solve(
         ));
     }
     let (mut b, mut h) = sub.reduce(&a, &g);
-    let mut mu = 1e-3 * (0..r).map(|i| b[(i, i)]).fold(0.0, f64::max);
+    let mut mu = s.initial_damping * (0..r).map(|i| b[(i, i)]).fold(0.0, f64::max);
     let mut nu = 2.0;
     let mut converged = false;
     let mut iterations = 0;
@@ -115,7 +124,7 @@ pub(crate) fn solve(
         let p_new = sub.params(&z_new);
         let mut a_new = Normal::zeros();
         let mut g_new = Gradient::zeros();
-        let cost_new = normal_equations(&p_new, points, &mut a_new, &mut g_new);
+        let cost_new = normal_equations(&p_new, points, &mut ws, &mut a_new, &mut g_new);
         evals += 1;
         let small_step = moved.sqrt() <= XTOL_M * m.sqrt();
         let improved = cost_new.is_finite() && cost_new < cost;

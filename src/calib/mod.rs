@@ -142,7 +142,7 @@ impl Default for Options {
             mutation_probability: 0.03,
             threshold: 2e-5,
             max_iterations: 100,
-            starts: 8,
+            starts: 4,
             rank_tolerance: 1e-8,
             keep_outliers: false,
             outlier_threshold: 4.5,

@@ -32,36 +32,52 @@ pub fn residual_norms(p: &Params, points: &[ControlPoint]) -> Vec<f64> {
         .collect()
 }
 
-/// Accumulates the normal equations `A = Σ JᵢᵀJᵢ`, `g = Σ Jᵢᵀeᵢ` (eᵢ = P_A − P) over
-/// `points`; returns Σ|eᵢ|² (m²).
+/// Reusable buffers for [`normal_equations`]: the stacked 3m×24 Jacobian and residuals.
+#[derive(Default)]
+pub(crate) struct Workspace {
+    jac: DMatrix<f64>,
+    jt: DMatrix<f64>,
+    e: DVector<f64>,
+    a: DMatrix<f64>,
+    g: DVector<f64>,
+}
+
+/// The normal equations `A = JᵀJ`, `g = Jᵀe` (e = P_A − P, stacked over `points`);
+/// returns Σ|e|² (m²). The stacked Jacobian goes through one matrix product (SIMD dgemm),
+/// several times faster than accumulating 3×24 blocks point by point.
 pub(crate) fn normal_equations(
     p: &Params,
     points: &[ControlPoint],
+    ws: &mut Workspace,
     a: &mut Normal,
     g: &mut Gradient,
 ) -> f64 {
-    a.fill(0.0);
-    g.fill(0.0);
+    let rows = 3 * points.len();
+    if ws.jac.nrows() != rows {
+        ws.jac = DMatrix::zeros(rows, N_PARAMS);
+        ws.jt = DMatrix::zeros(N_PARAMS, rows);
+        ws.e = DVector::zeros(rows);
+    }
     let mut j = Jacobian::zeros();
     let mut cost = 0.0;
-    for c in points {
+    for (k, c) in points.iter().enumerate() {
         let pos = model::position_and_jacobian_into(p, &c.joints, &mut j);
         let e = c.reference - pos;
         cost += e.norm_squared();
-        // Upper triangle of JᵀJ, column by column (each column of J is a 3-vector).
-        for col in 0..N_PARAMS {
-            let jc = j.fixed_view::<3, 1>(0, col);
-            g[col] += jc.dot(&e);
-            for row in 0..=col {
-                a[(row, col)] += j.fixed_view::<3, 1>(0, row).dot(&jc);
-            }
-        }
+        ws.e.fixed_rows_mut::<3>(3 * k).copy_from(&e);
+        ws.jac.fixed_view_mut::<3, N_PARAMS>(3 * k, 0).copy_from(&j);
     }
-    for col in 0..N_PARAMS {
-        for row in 0..col {
-            a[(col, row)] = a[(row, col)];
-        }
+    if ws.a.nrows() != N_PARAMS {
+        ws.a = DMatrix::zeros(N_PARAMS, N_PARAMS);
+        ws.g = DVector::zeros(N_PARAMS);
     }
+    // An explicit transpose makes this a plain product, which nalgebra hands to the SIMD
+    // dgemm kernel (its transposed products are dot-product loops).
+    ws.jac.transpose_to(&mut ws.jt);
+    ws.jt.mul_to(&ws.jac, &mut ws.a);
+    ws.jt.mul_to(&ws.e, &mut ws.g);
+    a.copy_from(&ws.a);
+    g.copy_from(&ws.g);
     cost
 }
 

@@ -63,7 +63,10 @@ fn fit(
     evaluations_before: u64,
     progress: &mut dyn FnMut(&Progress) -> bool,
 ) -> Result<Fit> {
-    let local = |method: Local, z0: DVector<f64>, progress: &mut dyn FnMut(&Progress) -> bool| {
+    let local = |method: Local,
+                 z0: DVector<f64>,
+                 initial_damping: f64,
+                 progress: &mut dyn FnMut(&Progress) -> bool| {
         lsq::solve(
             sub,
             points,
@@ -71,6 +74,7 @@ fn fit(
             LocalSettings {
                 method,
                 max_iterations: opts.max_iterations,
+                initial_damping,
                 stage,
                 evaluations_before,
                 progress,
@@ -88,11 +92,11 @@ fn fit(
             } else {
                 Local::LevenbergMarquardt
             };
-            let z0 = match &start {
-                Start::Warm(_) if opts.method == Method::Lm => z_start(&start),
-                _ => DVector::zeros(sub.dim()),
+            let (z0, tau) = match &start {
+                Start::Warm(_) if opts.method == Method::Lm => (z_start(&start), lsq::WARM),
+                _ => (DVector::zeros(sub.dim()), lsq::COLD),
             };
-            local(kind, z0, progress)?
+            local(kind, z0, tau, progress)?
         }
         Method::Default => match &start {
             Start::Fresh => default::run(
@@ -106,7 +110,12 @@ fn fit(
                 evaluations_before,
                 progress,
             )?,
-            Start::Warm(_) => local(Local::LevenbergMarquardt, z_start(&start), progress)?,
+            Start::Warm(_) => local(
+                Local::LevenbergMarquardt,
+                z_start(&start),
+                lsq::WARM,
+                progress,
+            )?,
         },
         Method::Ga => {
             let g = ga::run(

@@ -1,6 +1,8 @@
 //! Subcommands of the `armcmm` binary.
 
+mod calibrate;
 mod fk;
+mod report_svg;
 
 use clap::{Parser, Subcommand};
 
@@ -16,6 +18,8 @@ struct Cli {
 enum Command {
     /// Forward kinematics: joint readings CSV in, probe positions `x,y,z` (m) out.
     Fk(fk::Args),
+    /// Calibrate: a nominal geometry and control points in, a calibrated geometry out.
+    Calibrate(calibrate::Args),
 }
 
 /// Parses the command line and runs the subcommand.
@@ -23,5 +27,6 @@ pub fn run() -> anyhow::Result<()> {
     let cli = Cli::parse();
     match cli.command {
         Command::Fk(args) => fk::run(args),
+        Command::Calibrate(args) => calibrate::run(args),
     }
 }
