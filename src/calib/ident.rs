@@ -165,10 +165,14 @@ pub fn identifiability_of_poses(
             "the control points determine no parameter at all".into(),
         ));
     }
+    // A parameter whose column is zero is exactly unidentifiable: its rounding-level
+    // components in the identifiable directions are cleared, so it stays bit-exact.
     let mut identifiable = DMatrix::zeros(N_PARAMS, rank);
     for c in 0..rank {
         for i in 0..N_PARAMS {
-            identifiable[(i, c)] = v_t[(c, i)];
+            if column_norms[i] > 0.0 {
+                identifiable[(i, c)] = v_t[(c, i)];
+            }
         }
     }
     // Null directions in physical units, one per row.

@@ -144,7 +144,7 @@ fn fit(
             let (params, cost) = if cost_proj <= cost_ga * (1.0 + 1e-6) + 1e-24 {
                 (projected, cost_proj)
             } else {
-                log::warn!(
+                log::info!(
                     "GA: holding unidentifiable directions at nominal would raise E from {:.6e} to {:.6e} m; keeping the GA's best",
                     g.rms,
                     (cost_proj / m).sqrt()

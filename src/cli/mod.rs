@@ -2,6 +2,7 @@
 
 mod calibrate;
 mod fk;
+mod paper_table;
 mod report_svg;
 
 use clap::{Parser, Subcommand};
@@ -20,6 +21,8 @@ enum Command {
     Fk(fk::Args),
     /// Calibrate: a nominal geometry and control points in, a calibrated geometry out.
     Calibrate(calibrate::Args),
+    /// The paper's Table 1 reproduced on a simulated arm, beside the default method.
+    PaperTable(paper_table::Args),
 }
 
 /// Parses the command line and runs the subcommand.
@@ -28,5 +31,6 @@ pub fn run() -> anyhow::Result<()> {
     match cli.command {
         Command::Fk(args) => fk::run(args),
         Command::Calibrate(args) => calibrate::run(args),
+        Command::PaperTable(args) => paper_table::run(args),
     }
 }
