@@ -1,7 +1,10 @@
 //! Subcommands of the `armcmm` binary.
 
+mod calibrate;
 mod fk;
 mod node;
+mod paper_table;
+mod report_svg;
 
 use clap::{Parser, Subcommand};
 
@@ -19,6 +22,10 @@ enum Command {
     Fk(fk::Args),
     /// The ROS 2 node: joint_states in, probe/position, /tf and /diagnostics out.
     Node(node::Args),
+    /// Calibrate: a nominal geometry and control points in, a calibrated geometry out.
+    Calibrate(calibrate::Args),
+    /// The paper's Table 1 reproduced on a simulated arm, beside the default method.
+    PaperTable(paper_table::Args),
 }
 
 /// Parses the command line and runs the subcommand.
@@ -27,5 +34,7 @@ pub fn run() -> anyhow::Result<()> {
     match cli.command {
         Command::Fk(args) => fk::run(args),
         Command::Node(args) => node::run(args),
+        Command::Calibrate(args) => calibrate::run(args),
+        Command::PaperTable(args) => paper_table::run(args),
     }
 }
