@@ -1,50 +1,16 @@
 //! The calibration engine through the library: recovery, robustness, the paper's GA,
 //! identifiability, degenerate input, outliers, reproducibility, cancellation.
 
+mod calib_support;
 mod common;
 
+use calib_support::{points, poses, truth};
+
 use armcmm::calib::{calibrate, identifiability, Method, Options, Report};
-use armcmm::{model, CalibrationFile, ControlPoint, Error, Joints, Params, PARAM_NAMES};
-use rand::{Rng, SeedableRng};
+use armcmm::{model, CalibrationFile, ControlPoint, Error, Params, PARAM_NAMES};
 
 fn nominal() -> CalibrationFile {
     CalibrationFile::read(common::nominal_path()).expect("nominal geometry")
-}
-
-/// A true geometry: nominal plus errors uniform in `fraction` of each search half-width.
-fn truth(nom: &CalibrationFile, fraction: f64, seed: u64) -> Params {
-    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
-    let mut p = nom.params;
-    for (v, r) in p.0.iter_mut().zip(nom.search_range.iter()) {
-        *v += r * fraction * rng.gen_range(-1.0..1.0);
-    }
-    p
-}
-
-fn poses(n: usize, seed: u64) -> Vec<Joints> {
-    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
-    (0..n)
-        .map(|_| std::array::from_fn(|_| rng.gen_range(-3.1..3.1)))
-        .collect()
-}
-
-fn points(truth: &Params, poses: &[Joints], noise: f64, seed: u64) -> Vec<ControlPoint> {
-    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
-    poses
-        .iter()
-        .map(|q| {
-            let mut p = model::position(truth, q);
-            if noise > 0.0 {
-                for k in 0..3 {
-                    p[k] += rng.gen_range(-noise..noise);
-                }
-            }
-            ControlPoint {
-                joints: *q,
-                reference: p,
-            }
-        })
-        .collect()
 }
 
 /// RMS against the truth on 500 fresh poses (m).

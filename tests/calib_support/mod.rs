@@ -1,0 +1,50 @@
+//! A simulated arm for the calibration tests: a true geometry near the nominal one,
+//! random poses, noise.
+#![allow(dead_code)]
+
+use armcmm::{model, CalibrationFile, ControlPoint, Joints, Params};
+use rand::{Rng, SeedableRng};
+
+/// A true geometry: nominal plus errors uniform in `fraction` of each search half-width.
+pub fn truth(nom: &CalibrationFile, fraction: f64, seed: u64) -> Params {
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+    let mut p = nom.params;
+    for (v, r) in p.0.iter_mut().zip(nom.search_range.iter()) {
+        *v += r * fraction * rng.gen_range(-1.0..1.0);
+    }
+    p
+}
+
+/// `n` poses uniform over (almost) every joint's full circle.
+pub fn poses(n: usize, seed: u64) -> Vec<Joints> {
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+    (0..n)
+        .map(|_| std::array::from_fn(|_| rng.gen_range(-3.1..3.1)))
+        .collect()
+}
+
+/// Control points of `truth` at `poses`, with uniform noise of half-width `noise` (m).
+pub fn points(truth: &Params, poses: &[Joints], noise: f64, seed: u64) -> Vec<ControlPoint> {
+    let mut rng = rand::rngs::StdRng::seed_from_u64(seed);
+    poses
+        .iter()
+        .map(|q| {
+            let mut p = model::position(truth, q);
+            if noise > 0.0 {
+                for k in 0..3 {
+                    p[k] += rng.gen_range(-noise..noise);
+                }
+            }
+            ControlPoint {
+                joints: *q,
+                reference: p,
+            }
+        })
+        .collect()
+}
+
+/// Writes control points as CSV.
+pub fn write_points(path: &std::path::Path, pts: &[ControlPoint]) {
+    let f = std::fs::File::create(path).expect("create csv");
+    armcmm::csv::write_control_points(std::io::BufWriter::new(f), pts).expect("write csv");
+}
