@@ -26,7 +26,10 @@ fn parse_srv(text: &str) -> (Vec<(String, String)>, Vec<(String, String)>) {
         let mut it = line.split_whitespace();
         let ty = it.next().unwrap().to_string();
         let name = it.next().expect("field name").to_string();
-        assert!(it.next().is_none(), "constants/defaults not expected: {line}");
+        assert!(
+            it.next().is_none(),
+            "constants/defaults not expected: {line}"
+        );
         parts[k].push((ty, name));
     }
     assert_eq!(k, 1, "one --- separator");
@@ -151,5 +154,8 @@ fn interface_package_builds_the_srv() {
     let pkg = std::fs::read_to_string(common::repo().join("msg/package.xml")).unwrap();
     assert!(pkg.contains("<name>armcmm_interfaces</name>"));
     assert!(pkg.contains("<member_of_group>rosidl_interface_packages</member_of_group>"));
-    assert_eq!(armcmm::srv::CALIBRATE_TYPE, ("armcmm_interfaces", "Calibrate"));
+    assert_eq!(
+        armcmm::srv::CALIBRATE_TYPE,
+        ("armcmm_interfaces", "Calibrate")
+    );
 }

@@ -1,6 +1,7 @@
 //! Subcommands of the `armcmm` binary.
 
 mod calibrate;
+mod demo;
 mod fk;
 mod node;
 mod paper_table;
@@ -22,6 +23,8 @@ enum Command {
     Fk(fk::Args),
     /// The ROS 2 node: joint_states in, probe/position, /tf and /diagnostics out.
     Node(node::Args),
+    /// A simulated arm publishing joint_states and reference_point live over DDS.
+    Demo(demo::Args),
     /// Calibrate: a nominal geometry and control points in, a calibrated geometry out.
     Calibrate(calibrate::Args),
     /// The paper's Table 1 reproduced on a simulated arm, beside the default method.
@@ -34,6 +37,7 @@ pub fn run() -> anyhow::Result<()> {
     match cli.command {
         Command::Fk(args) => fk::run(args),
         Command::Node(args) => node::run(args),
+        Command::Demo(args) => demo::run(args),
         Command::Calibrate(args) => calibrate::run(args),
         Command::PaperTable(args) => paper_table::run(args),
     }

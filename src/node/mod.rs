@@ -9,6 +9,7 @@
 //! (the `ctrlc` crate) sends a shutdown event into the same channel.
 
 mod calibration;
+pub mod demo;
 mod gather;
 mod wire;
 

@@ -1,0 +1,48 @@
+//! `armcmm demo`: a simulated arm publishing live over DDS.
+
+use std::path::PathBuf;
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Nominal geometry; the simulated arm deviates from it by manufacturing errors.
+    #[arg(long, default_value = "bags/nominal.yaml")]
+    nominal: PathBuf,
+    /// Session seed (poses, noise, outliers).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Seed of the simulated arm's true geometry.
+    #[arg(long, default_value_t = 1)]
+    geometry_seed: u64,
+    /// Still poses per session.
+    #[arg(long, default_value_t = 60)]
+    poses: usize,
+    /// joint_states rate (Hz).
+    #[arg(long, default_value_t = 500.0)]
+    rate: f64,
+    /// Real-time factor (2 = twice as fast).
+    #[arg(long, default_value_t = 1.0)]
+    speed: f64,
+    /// Run sessions one after another until interrupted.
+    #[arg(long)]
+    repeat: bool,
+    /// Write the simulated arm's true geometry here (YAML calibration file).
+    #[arg(long)]
+    truth: Option<PathBuf>,
+    /// `--ros-args ...` (remaps, namespace; ROS_DOMAIN_ID selects the domain).
+    #[arg(trailing_var_arg = true, allow_hyphen_values = true)]
+    ros_args: Vec<String>,
+}
+
+pub fn run(a: Args) -> anyhow::Result<()> {
+    crate::node::demo::run(crate::node::demo::DemoOptions {
+        nominal: a.nominal,
+        seed: a.seed,
+        geometry_seed: a.geometry_seed,
+        poses: a.poses,
+        rate_hz: a.rate,
+        speed: a.speed,
+        repeat: a.repeat,
+        truth: a.truth,
+        ros_args: a.ros_args,
+    })
+}

@@ -1,0 +1,157 @@
+//! `armcmm demo`: a simulated arm (armcmm::sim) publishing `joint_states` and
+//! `reference_point` live over DDS, so `armcmm node` can be tried without hardware.
+
+use super::wire::*;
+use anyhow::{anyhow, bail, Context as _};
+use armcmm::msgs::{JointState, PointStamped};
+use armcmm::rosargs::{self, RosArgs};
+use armcmm::sim::{Session, SimConfig, SimMessage};
+use armcmm::CalibrationFile;
+use ros2_client::{Context, ContextOptions, MessageTypeName, Name, NodeName, NodeOptions};
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
+
+/// What to simulate.
+pub struct DemoOptions {
+    pub nominal: PathBuf,
+    pub seed: u64,
+    pub geometry_seed: u64,
+    pub poses: usize,
+    pub rate_hz: f64,
+    /// Real-time factor (2 = twice as fast).
+    pub speed: f64,
+    /// Start over (a new seed each round) instead of stopping after one session.
+    pub repeat: bool,
+    /// Where to write the true geometry (a calibration file).
+    pub truth: Option<PathBuf>,
+    pub ros_args: Vec<String>,
+}
+
+fn now_ns() -> i64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map(|d| d.as_nanos() as i64)
+        .unwrap_or(0)
+}
+
+pub fn run(o: DemoOptions) -> anyhow::Result<()> {
+    if !(o.speed.is_finite() && o.speed > 0.0) {
+        bail!("--speed must be positive, got {}", o.speed);
+    }
+    let ros = RosArgs::parse(&o.ros_args)?;
+    if !ros.other.is_empty() {
+        bail!("unexpected arguments {:?}", ros.other);
+    }
+    if let Some(l) = ros.log_level {
+        log::set_max_level(l.to_filter());
+    }
+    let nominal = CalibrationFile::read(&o.nominal)?;
+    let (ns, name) = ros.node_identity("/", "armcmm_demo");
+    let resolve = |n: &str| -> anyhow::Result<Name> {
+        let full = ros.resolve(n, &ns, &name, "armcmm_demo")?;
+        Name::parse(&full).map_err(|e| anyhow!("topic name `{full}`: {e:?}"))
+    };
+    let domain_id = rosargs::domain_id(std::env::var("ROS_DOMAIN_ID").ok().as_deref())?;
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let stop = stop.clone();
+        ctrlc::set_handler(move || stop.store(true, Ordering::Relaxed))
+            .context("cannot install the SIGINT handler")?;
+    }
+    let context = Context::with_options(ContextOptions::new().domain_id(domain_id))
+        .map_err(|e| anyhow!("cannot create the DDS participant: {e:?}"))?;
+    let mut node = context
+        .new_node(
+            NodeName::new(&ns, &name).map_err(|e| anyhow!("node name: {e:?}"))?,
+            NodeOptions::new().enable_rosout(true),
+        )
+        .map_err(|e| anyhow!("cannot create the node: {e:?}"))?;
+    let js_topic = node
+        .create_topic(
+            &resolve("joint_states")?,
+            MessageTypeName::new("sensor_msgs", "JointState"),
+            &reliable_publisher(100),
+        )
+        .map_err(|e| anyhow!("{e:?}"))?;
+    let js_pub = node
+        .create_publisher::<JointState>(&js_topic, Some(reliable_publisher(100)))
+        .map_err(|e| anyhow!("{e:?}"))?;
+    let ref_topic = node
+        .create_topic(
+            &resolve("reference_point")?,
+            MessageTypeName::new("geometry_msgs", "PointStamped"),
+            &reliable_publisher(100),
+        )
+        .map_err(|e| anyhow!("{e:?}"))?;
+    let ref_pub = node
+        .create_publisher::<PointStamped>(&ref_topic, Some(reliable_publisher(100)))
+        .map_err(|e| anyhow!("{e:?}"))?;
+    let spinner = node.spinner().map_err(|e| anyhow!("{e:?}"))?;
+    std::thread::spawn(move || futures::executor::block_on(spinner.spin()));
+
+    let mut round = 0u64;
+    'sessions: loop {
+        let start_ns = now_ns() + 500_000_000;
+        let session = Session::new(
+            &nominal.params,
+            SimConfig {
+                seed: o.seed + round,
+                geometry_seed: o.geometry_seed,
+                poses: o.poses,
+                rate_hz: o.rate_hz,
+                start_ns,
+                ..SimConfig::default()
+            },
+        )?;
+        if round == 0 {
+            if let Some(t) = &o.truth {
+                let mut f = CalibrationFile::new(session.truth().clone());
+                f.search_range = nominal.search_range;
+                f.write_atomic(t)?;
+                log::info!("true geometry written to {}", t.display());
+            }
+        }
+        log::info!(
+            "simulated session {round}: {} still poses over {:.0} s (at {}x), joint_states at {} Hz",
+            o.poses,
+            session.duration() / o.speed,
+            o.speed,
+            o.rate_hz
+        );
+        let wall0 = now_ns();
+        let (mut js_n, mut ref_n) = (0u64, 0u64);
+        for s in session.samples() {
+            if stop.load(Ordering::Relaxed) {
+                break 'sessions;
+            }
+            let due = wall0 + ((s.log_time_ns - start_ns) as f64 / o.speed) as i64;
+            let wait = due - now_ns();
+            if wait > 0 {
+                std::thread::sleep(Duration::from_nanos(wait as u64));
+            }
+            match s.message {
+                SimMessage::Joints(js) => {
+                    js_n += 1;
+                    if js_pub.publish(js).is_err() {
+                        log::warn!("joint_states: publish failed");
+                    }
+                }
+                SimMessage::Reference(p) => {
+                    ref_n += 1;
+                    log::info!("reference reading {ref_n} ({:?})", s.reference.map(|r| r.0));
+                    if ref_pub.publish(p).is_err() {
+                        log::warn!("reference_point: publish failed");
+                    }
+                }
+            }
+        }
+        log::info!("session {round} done: {js_n} joint states, {ref_n} reference readings");
+        round += 1;
+        if !o.repeat {
+            break;
+        }
+    }
+    Ok(())
+}
