@@ -5,6 +5,7 @@
 //! node and the command-line tool in the `armcmm` binary are thin layers over it.
 //! Units are SI throughout: metres and radians.
 
+pub mod bag;
 pub mod calfile;
 pub mod calib;
 pub mod csv;
@@ -13,6 +14,7 @@ pub mod model;
 pub mod msgs;
 pub mod pairing;
 pub mod params;
+pub mod replay;
 pub mod sim;
 
 pub use calfile::CalibrationFile;

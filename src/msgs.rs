@@ -29,6 +29,14 @@ pub fn encode_cdr<T: Serialize>(msg: &T) -> Result<Vec<u8>> {
     Ok(out)
 }
 
+/// Appends `msg` to `out` as little-endian CDR with the encapsulation header, reusing the
+/// caller's buffer. (The serializer aligns relative to its own first byte, i.e. the body.)
+pub fn encode_cdr_into<T: Serialize>(out: &mut Vec<u8>, msg: &T) -> Result<()> {
+    out.extend_from_slice(&CDR_LE_HEADER);
+    cdr_encoding::to_writer::<T, byteorder::LittleEndian, _>(&mut *out, msg)
+        .map_err(|e| Error::Invalid(format!("cannot encode CDR: {e}")))
+}
+
 /// Decodes a CDR payload that starts with the encapsulation header (either byte order).
 pub fn decode_cdr<T: for<'de> Deserialize<'de>>(bytes: &[u8]) -> Result<T> {
     if bytes.len() < 4 {

@@ -1,6 +1,10 @@
 //! Subcommands of the `armcmm` binary.
 
+mod bag_info;
 mod fk;
+mod points;
+mod replay;
+mod simulate;
 
 use clap::{Parser, Subcommand};
 
@@ -16,6 +20,14 @@ struct Cli {
 enum Command {
     /// Forward kinematics: joint readings CSV in, probe positions `x,y,z` (m) out.
     Fk(fk::Args),
+    /// Record a simulated arm session (joint states + tracker readings) into a bag, with its truth.
+    Simulate(simulate::Args),
+    /// Topics, types, message counts and time span of a bag.
+    BagInfo(bag_info::Args),
+    /// Every JointState of a bag through the model -> PointStamped (same stamps), or a summary.
+    Replay(replay::Args),
+    /// Control points paired from a bag, as CSV on stdout (pairing report on stderr).
+    Points(points::Args),
 }
 
 /// Parses the command line and runs the subcommand.
@@ -23,5 +35,9 @@ pub fn run() -> anyhow::Result<()> {
     let cli = Cli::parse();
     match cli.command {
         Command::Fk(args) => fk::run(args),
+        Command::Simulate(args) => simulate::run(args),
+        Command::BagInfo(args) => bag_info::run(args),
+        Command::Replay(args) => replay::run(args),
+        Command::Points(args) => points::run(args),
     }
 }

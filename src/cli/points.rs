@@ -1,0 +1,86 @@
+//! `armcmm points`: control points (CSV) paired from a bag's joint and reference topics,
+//! the pairing report on stderr.
+
+use armcmm::bag::{pair_bag, BagReader, PairingTopics};
+use armcmm::csv;
+use armcmm::pairing::{control_points, PairingConfig};
+use std::io::Write;
+use std::path::PathBuf;
+
+/// Bag and pairing options, shared with `calibrate --bag`.
+#[derive(clap::Args, Clone, Debug)]
+pub struct BagPairingArgs {
+    /// JointState topic.
+    #[arg(long, default_value = armcmm::sim::JOINT_TOPIC)]
+    pub joint_topic: String,
+    /// PointStamped topic of the reference instrument.
+    #[arg(long, default_value = armcmm::sim::REFERENCE_TOPIC)]
+    pub reference_topic: String,
+    /// Half-width of the stillness window around each reference stamp (s).
+    #[arg(long, default_value_t = armcmm::pairing::DEFAULT_WINDOW)]
+    pub window: f64,
+    /// Joint speed limit for a still arm (rad/s).
+    #[arg(long, default_value_t = armcmm::pairing::DEFAULT_SPEED_LIMIT)]
+    pub speed_limit: f64,
+    /// Frame the reference points must be in (`any` for no check).
+    #[arg(long, default_value = armcmm::pairing::DEFAULT_FRAME)]
+    pub frame: String,
+}
+
+impl BagPairingArgs {
+    /// The topics and pairing parameters.
+    pub fn config(&self) -> (PairingTopics, PairingConfig) {
+        (
+            PairingTopics {
+                joints: self.joint_topic.clone(),
+                reference: self.reference_topic.clone(),
+            },
+            PairingConfig {
+                window: self.window,
+                speed_limit: self.speed_limit,
+                frame: (self.frame != "any").then(|| self.frame.clone()),
+                ..PairingConfig::default()
+            },
+        )
+    }
+}
+
+/// Pairs a bag and prints the report and damage on stderr; the control points.
+pub fn read_bag_points(
+    bag: &std::path::Path,
+    args: &BagPairingArgs,
+) -> anyhow::Result<Vec<armcmm::ControlPoint>> {
+    let reader = BagReader::open(bag)?;
+    let (topics, cfg) = args.config();
+    let p = pair_bag(&reader, &topics, &cfg)?;
+    eprintln!("{}: {}", bag.display(), p.report);
+    for d in &p.scan.damage {
+        eprintln!("{}: damage: {d}", bag.display());
+    }
+    let points = control_points(&p.outcomes);
+    if points.is_empty() {
+        anyhow::bail!(
+            "{}: no control points could be paired ({})",
+            bag.display(),
+            p.report
+        );
+    }
+    Ok(points)
+}
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// The bag (MCAP).
+    #[arg(long)]
+    bag: PathBuf,
+    #[command(flatten)]
+    pairing: BagPairingArgs,
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let points = read_bag_points(&args.bag, &args.pairing)?;
+    let mut out = std::io::BufWriter::new(std::io::stdout().lock());
+    csv::write_control_points(&mut out, &points)?;
+    out.flush()?;
+    Ok(())
+}

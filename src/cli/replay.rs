@@ -1,0 +1,92 @@
+//! `armcmm replay`: every JointState of a bag through the model, as PointStamped messages
+//! with the same stamps into a new bag, or a summary.
+
+use armcmm::bag::{BagReader, BagWriteOptions, BagWriter};
+use armcmm::replay::{replay, PROBE_TOPIC};
+use armcmm::CalibrationFile;
+use std::path::PathBuf;
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// The bag (MCAP) to replay.
+    bag: PathBuf,
+    /// Calibration (or nominal geometry) file.
+    #[arg(long)]
+    params: PathBuf,
+    /// Output bag with the probe positions (otherwise only a summary is printed).
+    #[arg(long)]
+    output: Option<PathBuf>,
+    /// JointState topic to read.
+    #[arg(long, default_value = armcmm::sim::JOINT_TOPIC)]
+    joint_topic: String,
+    /// PointStamped topic to write.
+    #[arg(long, default_value = PROBE_TOPIC)]
+    topic: String,
+    /// Frame of the positions.
+    #[arg(long, default_value = armcmm::sim::DEFAULT_FRAME)]
+    frame: String,
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let cal = CalibrationFile::read(&args.params)?;
+    let bag = BagReader::open(&args.bag)?;
+    let t0 = std::time::Instant::now();
+    let (summary, written) = match &args.output {
+        Some(path) => {
+            let mut w = BagWriter::create(path, &BagWriteOptions::default())?;
+            let s = replay(
+                &bag,
+                &cal.params,
+                &args.joint_topic,
+                &args.frame,
+                Some((&mut w, &args.topic)),
+            )?;
+            let n = w.finish()?;
+            (s, Some((path, n)))
+        }
+        None => (
+            replay(&bag, &cal.params, &args.joint_topic, &args.frame, None)?,
+            None,
+        ),
+    };
+    let dt = t0.elapsed().as_secs_f64();
+    println!(
+        "joint states: {} replayed, {} refused",
+        summary.positions,
+        summary.refused.iter().sum::<u64>()
+    );
+    if let Some((a, b)) = summary.stamp_span {
+        let st = |t: i64| {
+            format!(
+                "{}.{:09}",
+                t.div_euclid(1_000_000_000),
+                t.rem_euclid(1_000_000_000)
+            )
+        };
+        println!("stamps:       {} .. {} s", st(a), st(b));
+        println!(
+            "probe box:    x {:.6} .. {:.6}, y {:.6} .. {:.6}, z {:.6} .. {:.6} m",
+            summary.min.x,
+            summary.max.x,
+            summary.min.y,
+            summary.max.y,
+            summary.min.z,
+            summary.max.z
+        );
+    }
+    if let Some((p, n)) = written {
+        println!(
+            "output:       {} ({n} messages on {})",
+            p.display(),
+            args.topic
+        );
+    }
+    println!(
+        "throughput:   {:.0} messages/s",
+        summary.positions as f64 / dt.max(1e-9)
+    );
+    for d in &summary.scan.damage {
+        println!("damage:       {d}");
+    }
+    Ok(())
+}
