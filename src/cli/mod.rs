@@ -1,9 +1,12 @@
 //! Subcommands of the `armcmm` binary.
 
 mod bag_info;
+mod calibrate;
 mod fk;
+mod paper_table;
 mod points;
 mod replay;
+mod report_svg;
 mod simulate;
 
 use clap::{Parser, Subcommand};
@@ -28,6 +31,10 @@ enum Command {
     Replay(replay::Args),
     /// Control points paired from a bag, as CSV on stdout (pairing report on stderr).
     Points(points::Args),
+    /// Calibrate: a nominal geometry and control points in, a calibrated geometry out.
+    Calibrate(calibrate::Args),
+    /// The paper's Table 1 reproduced on a simulated arm, beside the default method.
+    PaperTable(paper_table::Args),
 }
 
 /// Parses the command line and runs the subcommand.
@@ -39,5 +46,7 @@ pub fn run() -> anyhow::Result<()> {
         Command::BagInfo(args) => bag_info::run(args),
         Command::Replay(args) => replay::run(args),
         Command::Points(args) => points::run(args),
+        Command::Calibrate(args) => calibrate::run(args),
+        Command::PaperTable(args) => paper_table::run(args),
     }
 }
