@@ -3,6 +3,7 @@
 mod bag_info;
 mod calibrate;
 mod fk;
+mod node;
 mod paper_table;
 mod points;
 mod replay;
@@ -31,6 +32,8 @@ enum Command {
     Replay(replay::Args),
     /// Control points paired from a bag, as CSV on stdout (pairing report on stderr).
     Points(points::Args),
+    /// The ROS 2 node: joint_states in, probe/position, /tf and /diagnostics out.
+    Node(node::Args),
     /// Calibrate: a nominal geometry and control points in, a calibrated geometry out.
     Calibrate(calibrate::Args),
     /// The paper's Table 1 reproduced on a simulated arm, beside the default method.
@@ -46,6 +49,7 @@ pub fn run() -> anyhow::Result<()> {
         Command::BagInfo(args) => bag_info::run(args),
         Command::Replay(args) => replay::run(args),
         Command::Points(args) => points::run(args),
+        Command::Node(args) => node::run(args),
         Command::Calibrate(args) => calibrate::run(args),
         Command::PaperTable(args) => paper_table::run(args),
     }
