@@ -159,3 +159,23 @@ fn interface_package_builds_the_srv() {
         ("armcmm_interfaces", "Calibrate")
     );
 }
+
+#[test]
+fn launch_notes_params_file_configures_both_arms() {
+    let path = common::repo().join("launch-notes/params.yaml");
+    let args =
+        armcmm::rosargs::RosArgs::parse(&["--ros-args", "--params-file", path.to_str().unwrap()])
+            .unwrap();
+    for (ns, file, first_joint) in [
+        ("/arm1", "/var/lib/armcmm/arm1.yaml", "theta0"),
+        ("/arm2", "/var/lib/armcmm/arm2.yaml", "arm2_j0"),
+    ] {
+        let given = args.parameters(ns, "armcmm").unwrap();
+        let (params, unknown) = armcmm::nodeconfig::merge(&given).unwrap();
+        assert!(unknown.is_empty(), "{unknown:?}");
+        let cfg = armcmm::nodeconfig::NodeConfig::from_params(&params).unwrap();
+        assert_eq!(cfg.calibration_file, std::path::PathBuf::from(file));
+        assert_eq!(cfg.joint_names[0], first_joint);
+        assert_eq!(cfg.pairing_speed_limit, 0.002);
+    }
+}
