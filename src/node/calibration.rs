@@ -30,6 +30,7 @@ pub fn spawn(
     std::thread::Builder::new()
         .name("calibrate".into())
         .spawn(move || {
+            lower_priority();
             let t0 = Instant::now();
             let mut last = Instant::now() - Duration::from_secs(1);
             let mut progress = |p: &Progress| {
@@ -57,4 +58,20 @@ pub fn spawn(
             })));
         })
         .map(|_| ())
+}
+
+/// Lowers this thread's scheduling priority (nice 10) so the message path wins the CPU
+/// while a calibration runs (Linux applies `setpriority` to the calling thread only).
+fn lower_priority() {
+    #[cfg(target_os = "linux")]
+    {
+        // SAFETY: plain syscalls on the calling thread's id; no memory is shared.
+        let rc = unsafe {
+            let tid = libc::gettid();
+            libc::setpriority(libc::PRIO_PROCESS, tid as libc::id_t, 10)
+        };
+        if rc != 0 {
+            log::debug!("cannot lower the calibration thread's priority");
+        }
+    }
 }
