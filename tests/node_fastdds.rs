@@ -74,7 +74,9 @@ fn fast_dds_peer_topics_and_services_enhanced_mapping() {
         &script,
         format!(
             "wait_match\ncall trigger clear_points\nstream {} 3000 {}\nsleep 0.8\n\
-             call calibrate calibrate default 1\ncall trigger capture_point\n",
+             call calibrate calibrate default 1\ncall trigger capture_point\n\
+             call listparams list_parameters\n\
+             call getparams get_parameters calibration_file joint_names pairing.window auto_capture calibration.seed\n",
             lines.display(),
             expected.len()
         ),
@@ -137,6 +139,32 @@ fn fast_dds_peer_topics_and_services_enhanced_mapping() {
         calls[2]
     );
     assert!(calls[2].1.contains("auto_capture"), "{:?}", calls[2]);
+
+    // Declared parameters, read the way `ros2 param list/get` does (rmw_fastrtps).
+    let listed = text
+        .lines()
+        .find_map(|l| l.strip_prefix("L |"))
+        .expect("list_parameters reply");
+    let listed: Vec<&str> = listed.split(',').collect();
+    for (name, _) in armcmm::nodeconfig::declared() {
+        assert!(listed.contains(&name), "{name} not in {listed:?}");
+    }
+    let got: Vec<(&str, &str)> = text
+        .lines()
+        .filter_map(|l| l.strip_prefix("G "))
+        .map(|l| l.split_once(" |").unwrap())
+        .collect();
+    let cal_text = cal_path.display().to_string();
+    assert_eq!(
+        got,
+        vec![
+            ("calibration_file 4", cal_text.as_str()),
+            ("joint_names 9", "theta0,theta1,alpha1,theta2,alpha2,theta3"),
+            ("pairing.window 3", "0.050000000000000003"),
+            ("auto_capture 1", "true"),
+            ("calibration.seed 2", "1"),
+        ]
+    );
 
     let applied = CalibrationFile::read(&cal_path).unwrap();
     let mut rng = rand::rngs::StdRng::seed_from_u64(2);

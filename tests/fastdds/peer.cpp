@@ -10,11 +10,13 @@
 //     wait_match                      wait until the node reads joint_states
 //     call trigger NAME               std_srvs/srv/Trigger
 //     call calibrate NAME METHOD APPLY(0|1)
+//     call getparams get_parameters PARAM...   rcl_interfaces/srv/GetParameters
+//     call listparams list_parameters          rcl_interfaces/srv/ListParameters
 //     stream FILE RATE_HZ EXPECT      publish FILE's lines, then wait for EXPECT positions
 //       (J sec nanosec q0..q5 | R sec nanosec frame x y z)
 //     sleep SECONDS
 //   OUTPUT lines: P sec nanosec frame x y z (%.17g) | C name success points rms_before
-//     rms_after rms_validation |message
+//     rms_after rms_validation |message | G param type |value | L |name,name,...
 
 #include "ros_types.h"
 #include "ros_typesPubSubTypes.h"
@@ -48,6 +50,8 @@ namespace sn = sensor_msgs::msg::dds_;
 namespace gm = geometry_msgs::msg::dds_;
 namespace ss = std_srvs::srv::dds_;
 namespace ai = armcmm_interfaces::srv::dds_;
+namespace rm = rcl_interfaces::msg::dds_;
+namespace rs = rcl_interfaces::srv::dds_;
 
 static const std::vector<std::string> JOINTS = {"theta0", "theta1", "alpha1",
                                                 "theta2", "alpha2", "theta3"};
@@ -266,6 +270,47 @@ int main(int argc, char** argv) {
             [&](const ss::Trigger_Response_& r) {
               std::fprintf(out, "C %s %d 0 nan nan nan |%s\n", name.c_str(), r.success() ? 1 : 0,
                            r.message().c_str());
+            },
+            10.0);
+      } else if (kind == "getparams") {
+        std::vector<std::string> names;
+        std::string n;
+        while (ls >> n) names.push_back(n);
+        peer.call<rs::GetParameters_Request_, rs::GetParameters_Response_>(
+            name, new rs::GetParameters_Request_PubSubType(),
+            new rs::GetParameters_Response_PubSubType(),
+            [&](rs::GetParameters_Request_& q) { q.names(names); },
+            [&](const rs::GetParameters_Response_& r) {
+              for (size_t i = 0; i < r.values().size(); i++) {
+                const rm::ParameterValue_& v = r.values()[i];
+                std::string text;
+                char buf[64];
+                switch (v.type()) {
+                  case 1: text = v.bool_value() ? "true" : "false"; break;
+                  case 2: text = std::to_string(v.integer_value()); break;
+                  case 3: std::snprintf(buf, sizeof buf, "%.17g", v.double_value()); text = buf; break;
+                  case 4: text = v.string_value(); break;
+                  case 9:
+                    for (size_t k = 0; k < v.string_array_value().size(); k++)
+                      text += (k ? "," : "") + v.string_array_value()[k];
+                    break;
+                  default: text = "?";
+                }
+                std::fprintf(out, "G %s %d |%s\n", i < names.size() ? names[i].c_str() : "?",
+                             (int)v.type(), text.c_str());
+              }
+            },
+            10.0);
+      } else if (kind == "listparams") {
+        peer.call<rs::ListParameters_Request_, rs::ListParameters_Response_>(
+            name, new rs::ListParameters_Request_PubSubType(),
+            new rs::ListParameters_Response_PubSubType(),
+            [&](rs::ListParameters_Request_& q) { q.depth(0); },
+            [&](const rs::ListParameters_Response_& r) {
+              std::string text;
+              for (size_t k = 0; k < r.result().names().size(); k++)
+                text += (k ? "," : "") + r.result().names()[k];
+              std::fprintf(out, "L |%s\n", text.c_str());
             },
             10.0);
       } else {
