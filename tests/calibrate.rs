@@ -363,3 +363,54 @@ fn report_json_and_calibration_file_carry_the_results() {
     assert_eq!(meta["points_used"].as_u64(), Some(40));
     assert_eq!(meta["rms_after_m"].as_f64(), Some(r.rms_after));
 }
+
+#[test]
+fn on_few_noisy_points_the_prior_beats_plain_least_squares_on_fresh_poses() {
+    // The paper's noisy setting: 10 points, uniform noise in [-0.5, 0.5] mm. Plain least
+    // squares fits 18 combinations to 30 equations and over-fits the noise; the default
+    // reads the search ranges as a prior. Averaged over arms, it predicts fresh poses
+    // better. Ranges as in `armcmm paper-table` (a quarter of the file's: ±0.5 mm,
+    // ±0.25°), truth errors within half of them.
+    let mut nom = nominal();
+    for r in nom.search_range.iter_mut() {
+        *r *= 0.25;
+    }
+    let (mut with_prior, mut plain) = (0.0, 0.0);
+    for seed in 0..8u64 {
+        let t = truth(&nom, 0.5, 100 + seed);
+        let pts = points(&t, &poses(10, 200 + seed), 0.5e-3, 300 + seed);
+        let opts = Options {
+            folds: 0,
+            keep_outliers: true,
+            ..Options::default()
+        };
+        let d = run(&nom, &pts, &opts);
+        assert!(d.prior_weight > 0.0);
+        let ls = run(
+            &nom,
+            &pts,
+            &Options {
+                prior: false,
+                ..opts
+            },
+        );
+        assert_eq!(ls.prior_weight, 0.0);
+        assert!(
+            ls.rms_after <= d.rms_after,
+            "least squares fits the training set best"
+        );
+        with_prior += held_out(&d.params, &t);
+        plain += held_out(&ls.params, &t);
+    }
+    eprintln!(
+        "mean held-out: prior {} m, plain {} m",
+        with_prior / 8.0,
+        plain / 8.0
+    );
+    assert!(
+        with_prior < 0.85 * plain,
+        "mean held-out: prior {} m, plain {} m",
+        with_prior / 8.0,
+        plain / 8.0
+    );
+}

@@ -10,7 +10,7 @@ NOMINAL.yaml: only its `parameters:` block is read (name: value lines). POINTS.c
 theta0,theta1,alpha1,theta2,alpha2,theta3,x,y,z (rad, m). TRUTH.csv: same header, noise-free
 positions of fresh poses. Prints one JSON object: the fitted parameters, the training RMS,
 the held-out RMS (m) against TRUTH.csv, the number of function evaluations and the time of
-the fit alone (least_squares call, best of --repeat runs, s).
+the fit alone (least_squares call: best and median of --repeat runs, s).
 """
 import json
 import sys
@@ -115,7 +115,7 @@ def main(argv):
     def residuals(p):
         return (positions(p, q) - ref).ravel()
 
-    best = None
+    times = []
     for _ in range(repeat):
         t = time.perf_counter()
         # Trust-region reflective with Jacobian-based scaling, finite differences and
@@ -123,13 +123,13 @@ def main(argv):
         # dependent ones; TRF's SVD-based steps handle the rank deficiency, and
         # predictions do not depend on which member of an equivalence class it lands on.
         res = least_squares(residuals, nominal, method="trf", x_scale="jac")
-        dt = time.perf_counter() - t
-        best = dt if best is None else min(best, dt)
+        times.append(time.perf_counter() - t)
     out = {
         "parameters": dict(zip(NAMES, map(float, res.x))),
         "rms": float(np.sqrt(np.mean(np.sum((positions(res.x, q) - ref) ** 2, axis=1)))),
         "nfev": int(res.nfev),
-        "fit_s": best,
+        "fit_s": min(times),
+        "fit_median_s": float(np.median(times)),
         "status": int(res.status),
     }
     if holdout is not None:

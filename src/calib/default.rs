@@ -59,35 +59,46 @@ pub(crate) fn starts(
     out
 }
 
-/// Runs the default method from the nominal geometry and the starts.
-#[allow(clippy::too_many_arguments)]
+/// Settings of the default method.
+pub(crate) struct DefaultSettings<'a> {
+    pub range: &'a [f64; N_PARAMS],
+    pub starts: usize,
+    pub max_iterations: usize,
+    pub seed: u64,
+    /// Use the search ranges as a prior (see [`polish`]).
+    pub prior: bool,
+    pub stage: Stage,
+    pub evaluations_before: u64,
+    pub progress: &'a mut dyn FnMut(&Progress) -> bool,
+}
+
+/// The result of the default method and the prior weight λ (m²) it used.
+pub(crate) type DefaultResult = (LocalResult, f64);
+
+fn append(history: &mut Vec<HistoryPoint>, h: &[HistoryPoint], best_rms: &mut f64) {
+    for p in h {
+        *best_rms = best_rms.min(p.rms);
+        history.push(HistoryPoint {
+            step: history.len(),
+            evaluations: p.evaluations,
+            rms: *best_rms,
+        });
+    }
+}
+
+/// Runs the default method from the nominal geometry and the starts, then [`polish`]es
+/// the best.
 pub(crate) fn run(
     sub: &Subspace,
-    range: &[f64; N_PARAMS],
     points: &[ControlPoint],
-    starts_count: usize,
-    max_iterations: usize,
-    seed: u64,
-    stage: Stage,
-    evaluations_before: u64,
-    progress: &mut dyn FnMut(&Progress) -> bool,
-) -> Result<LocalResult> {
+    s: DefaultSettings<'_>,
+) -> Result<DefaultResult> {
     let mut evals = 0u64;
     let mut iterations = 0usize;
     let mut history: Vec<HistoryPoint> = Vec::new();
     let mut best: Option<LocalResult> = None;
     let mut best_rms = f64::INFINITY;
-    let push = |history: &mut Vec<HistoryPoint>, h: &[HistoryPoint], best_rms: &mut f64| {
-        for p in h {
-            *best_rms = best_rms.min(p.rms);
-            history.push(HistoryPoint {
-                step: history.len(),
-                evaluations: p.evaluations,
-                rms: *best_rms,
-            });
-        }
-    };
-    for start in starts(&sub.nominal, range, starts_count.max(1), seed) {
+    for start in starts(&sub.nominal, s.range, s.starts.max(1), s.seed) {
         let z0: DVector<f64> = sub.project(&start);
         let r = lsq::solve(
             sub,
@@ -95,41 +106,114 @@ pub(crate) fn run(
             z0,
             LocalSettings {
                 method: Local::LevenbergMarquardt,
-                max_iterations: SCREEN_ITERATIONS.min(max_iterations),
+                max_iterations: SCREEN_ITERATIONS.min(s.max_iterations),
                 initial_damping: lsq::COLD,
-                stage,
-                evaluations_before: evaluations_before + evals,
-                progress,
+                ridge: 0.0,
+                stage: s.stage,
+                evaluations_before: s.evaluations_before + evals,
+                progress: &mut *s.progress,
             },
         )?;
         evals += r.evaluations;
         iterations += r.iterations;
-        push(&mut history, &r.history, &mut best_rms);
+        append(&mut history, &r.history, &mut best_rms);
         if best.as_ref().map_or(true, |b| r.cost < b.cost) {
             best = Some(r);
         }
     }
     let best = best.ok_or_else(|| Error::Calibration("no starting point".into()))?;
-    let polish = lsq::solve(
+    let (polished, ridge) = polish(
         sub,
         points,
         best.z.clone(),
-        LocalSettings {
-            method: Local::LevenbergMarquardt,
-            max_iterations,
-            initial_damping: lsq::WARM,
-            stage,
-            evaluations_before: evaluations_before + evals,
-            progress,
+        PolishSettings {
+            max_iterations: s.max_iterations,
+            prior: s.prior,
+            stage: s.stage,
+            evaluations_before: s.evaluations_before + evals,
+            progress: s.progress,
         },
     )?;
-    evals += polish.evaluations;
-    iterations += polish.iterations;
-    push(&mut history, &polish.history, &mut best_rms);
-    Ok(LocalResult {
-        evaluations: evals,
-        iterations,
-        history,
-        ..polish
-    })
+    evals += polished.evaluations;
+    iterations += polished.iterations;
+    append(&mut history, &polished.history, &mut best_rms);
+    Ok((
+        LocalResult {
+            evaluations: evals,
+            iterations,
+            history,
+            ..polished
+        },
+        ridge,
+    ))
+}
+
+/// Settings of [`polish`].
+pub(crate) struct PolishSettings<'a> {
+    pub max_iterations: usize,
+    pub prior: bool,
+    pub stage: Stage,
+    pub evaluations_before: u64,
+    pub progress: &'a mut dyn FnMut(&Progress) -> bool,
+}
+
+/// The exact local polish from `z0`: least squares to convergence; then, with `prior`,
+/// the maximum a-posteriori estimate under the search ranges read as a prior.
+///
+/// The prior: each parameter uniform within nominal ± range, approximated by a normal
+/// of the same standard deviation sd = range/√3; the noise variance per coordinate
+/// σ² = Σ|e|²/(3m − r) estimated from the least-squares fit. The MAP estimate minimises
+/// Σ|e|² + σ²·Σ((p − nominal)/sd)². Noise-free points give σ = 0 and the exact
+/// least-squares solution; many points make the prior term negligible; few noisy points
+/// (the paper's 10) are kept from over-fitting the noise, as the GA is by its box.
+pub(crate) fn polish(
+    sub: &Subspace,
+    points: &[ControlPoint],
+    z0: DVector<f64>,
+    s: PolishSettings<'_>,
+) -> Result<DefaultResult> {
+    let ls = lsq::solve(
+        sub,
+        points,
+        z0,
+        LocalSettings {
+            method: Local::LevenbergMarquardt,
+            max_iterations: s.max_iterations,
+            initial_damping: lsq::WARM,
+            ridge: 0.0,
+            stage: s.stage,
+            evaluations_before: s.evaluations_before,
+            progress: &mut *s.progress,
+        },
+    )?;
+    let dof = 3 * points.len() as i64 - sub.dim() as i64;
+    if !s.prior || dof <= 0 || ls.cost == 0.0 {
+        return Ok((ls, 0.0));
+    }
+    let ridge = ls.cost / dof as f64;
+    let map = lsq::solve(
+        sub,
+        points,
+        ls.z.clone(),
+        LocalSettings {
+            method: Local::LevenbergMarquardt,
+            max_iterations: s.max_iterations,
+            initial_damping: lsq::WARM,
+            ridge,
+            stage: s.stage,
+            evaluations_before: s.evaluations_before + ls.evaluations,
+            progress: s.progress,
+        },
+    )?;
+    let mut history = ls.history;
+    history.extend(map.history.iter().skip(1).cloned());
+    Ok((
+        LocalResult {
+            evaluations: ls.evaluations + map.evaluations,
+            iterations: ls.iterations + map.iterations,
+            history,
+            ..map
+        },
+        ridge,
+    ))
 }

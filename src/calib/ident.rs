@@ -61,8 +61,10 @@ impl Identifiability {
             .collect()
     }
 
-    /// The affine subspace `nominal + span(identifiable directions)` in physical units.
-    pub(crate) fn subspace(&self, nominal: &Params) -> Subspace {
+    /// The affine subspace `nominal + span(identifiable directions)` in physical units,
+    /// with the prior precision for standard deviations `prior_sd` (m, rad; a zero entry
+    /// puts no prior on that parameter).
+    pub(crate) fn subspace(&self, nominal: &Params, prior_sd: &[f64; N_PARAMS]) -> Subspace {
         let r = self.rank;
         let mut basis = DMatrix::zeros(N_PARAMS, r);
         let mut coords = DMatrix::zeros(r, N_PARAMS);
@@ -73,10 +75,21 @@ impl Identifiability {
                 coords[(c, i)] = self.identifiable[(i, c)] / s;
             }
         }
+        let mut weighted = basis.clone();
+        for i in 0..N_PARAMS {
+            let w = if prior_sd[i] > 0.0 {
+                1.0 / prior_sd[i]
+            } else {
+                0.0
+            };
+            weighted.row_mut(i).scale_mut(w);
+        }
+        let prior = weighted.transpose() * &weighted;
         Subspace {
             nominal: *nominal,
             basis,
             coords,
+            prior,
         }
     }
 }

@@ -36,6 +36,7 @@ pub(crate) fn report_json(r: &Report) -> Value {
         "total_evaluations": r.total_evaluations,
         "elapsed_s": num(r.elapsed_s),
         "converged": r.converged,
+        "prior_weight": num(r.prior_weight),
         "unidentifiable": r.unidentifiable,
         "null_directions": id.null_directions.iter().map(|d| json!({
             "name": d.name,

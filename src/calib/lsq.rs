@@ -32,6 +32,9 @@ pub(crate) struct LocalSettings<'a> {
     /// LM: initial damping relative to the largest diagonal entry of the reduced normal
     /// matrix (Nielsen's tau): 1e-3 from an uncertain start, tiny from a warm one.
     pub initial_damping: f64,
+    /// Weight λ (m²) of the prior term λ·Σ((p − nominal)/sd)² (see `Subspace::prior`);
+    /// 0 for plain least squares.
+    pub ridge: f64,
     pub stage: Stage,
     /// Evaluations before this solve (for progress and history).
     pub evaluations_before: u64,
@@ -43,7 +46,7 @@ pub(crate) struct LocalSettings<'a> {
 pub(crate) struct LocalResult {
     pub z: DVector<f64>,
     pub params: Params,
-    /// Σ|e|² at `params` (m²).
+    /// Σ|e|² at `params` (m²), without the prior term.
     pub cost: f64,
     pub iterations: usize,
     pub evaluations: u64,
@@ -58,6 +61,9 @@ pub(crate) const WARM: f64 = 1e-9;
 
 /// Relative cost decrease below which the iteration has converged.
 const FTOL: f64 = 1e-15;
+/// Predicted relative cost decrease below which the iteration stops without evaluating
+/// the step: the RMS could not change by more than about 5e-13 of itself.
+const PTOL: f64 = 1e-12;
 /// Step (in predicted RMS position change, m) below which the iteration has converged.
 const XTOL_M: f64 = 1e-13;
 
@@ -87,20 +93,37 @@ pub(crate) fn solve(
     let mut z = z0;
     let mut params = sub.params(&z);
     let mut ws = Workspace::default();
-    let mut cost = normal_equations(&params, points, &mut ws, &mut a, &mut g);
+    let ridge = s.ridge;
+    let objective = |data: f64, z: &DVector<f64>| {
+        if ridge > 0.0 {
+            data + ridge * z.dot(&(&sub.prior * z))
+        } else {
+            data
+        }
+    };
+    let reduce = |a: &Normal, g: &Gradient, z: &DVector<f64>| {
+        let (mut b, mut h) = sub.reduce(a, g);
+        if ridge > 0.0 {
+            b += &sub.prior * ridge;
+            h -= &sub.prior * z * ridge;
+        }
+        (b, h)
+    };
+    let mut data = normal_equations(&params, points, &mut ws, &mut a, &mut g);
+    let mut cost = objective(data, &z);
     let mut evals: u64 = 1;
     let rms = |c: f64| (c / m).sqrt();
     let mut history = vec![HistoryPoint {
         step: 0,
         evaluations: s.evaluations_before + evals,
-        rms: rms(cost),
+        rms: rms(data),
     }];
     if !cost.is_finite() {
         return Err(Error::Calibration(
             "the residuals are not finite at the starting point".into(),
         ));
     }
-    let (mut b, mut h) = sub.reduce(&a, &g);
+    let (mut b, mut h) = reduce(&a, &g, &z);
     let mut mu = s.initial_damping * (0..r).map(|i| b[(i, i)]).fold(0.0, f64::max);
     let mut nu = 2.0;
     let mut converged = false;
@@ -118,13 +141,28 @@ pub(crate) fn solve(
             }
         }
         let step = solve_spd(&lhs, &h);
-        // Predicted change of the positions, ‖J·step‖² = stepᵀ B step (m²).
+        // Predicted change of the positions, ‖J·step‖² = stepᵀ B step (m²), and predicted
+        // decrease of the cost, stepᵀ(h + μ·step).
         let moved = (step.transpose() * &b * &step)[(0, 0)].max(0.0);
+        let mu_used = if s.method == Local::LevenbergMarquardt {
+            mu
+        } else {
+            0.0
+        };
+        let predicted = (step.dot(&h) + mu_used * step.norm_squared()).max(0.0);
+        let max_diag = (0..r).map(|i| b[(i, i)]).fold(0.0, f64::max);
+        if predicted <= PTOL * cost && mu_used <= 1e-3 * max_diag {
+            // Even the model's (lightly damped) step would lower the cost by less than
+            // PTOL: at the minimum, so no further evaluation is needed.
+            converged = true;
+            break;
+        }
         let z_new = &z + &step;
         let p_new = sub.params(&z_new);
         let mut a_new = Normal::zeros();
         let mut g_new = Gradient::zeros();
-        let cost_new = normal_equations(&p_new, points, &mut ws, &mut a_new, &mut g_new);
+        let data_new = normal_equations(&p_new, points, &mut ws, &mut a_new, &mut g_new);
+        let cost_new = objective(data_new, &z_new);
         evals += 1;
         let small_step = moved.sqrt() <= XTOL_M * m.sqrt();
         let improved = cost_new.is_finite() && cost_new < cost;
@@ -139,15 +177,15 @@ pub(crate) fn solve(
                 z = z_new;
                 params = p_new;
                 cost = cost_new;
+                data = data_new;
                 a = a_new;
                 g = g_new;
-                (b, h) = sub.reduce(&a, &g);
+                (b, h) = reduce(&a, &g, &z);
                 if rel <= FTOL || small_step {
                     converged = true;
                 }
             }
             Local::LevenbergMarquardt => {
-                let predicted = (step.dot(&h) + mu * step.norm_squared()).max(0.0);
                 let rho = if predicted > 0.0 {
                     (cost - cost_new) / predicted
                 } else {
@@ -158,9 +196,10 @@ pub(crate) fn solve(
                     z = z_new;
                     params = p_new;
                     cost = cost_new;
+                    data = data_new;
                     a = a_new;
                     g = g_new;
-                    (b, h) = sub.reduce(&a, &g);
+                    (b, h) = reduce(&a, &g, &z);
                     mu *= (1.0f64 / 3.0).max(1.0 - (2.0 * rho - 1.0).powi(3));
                     nu = 2.0;
                     if rel <= FTOL || small_step {
@@ -181,13 +220,13 @@ pub(crate) fn solve(
         history.push(HistoryPoint {
             step: iterations,
             evaluations: s.evaluations_before + evals,
-            rms: rms(cost),
+            rms: rms(data),
         });
         let report = Progress {
             stage: s.stage,
             step: iterations,
             max_steps: s.max_iterations,
-            rms: rms(cost),
+            rms: rms(data),
             evaluations: s.evaluations_before + evals,
         };
         if !(s.progress)(&report) {
@@ -197,11 +236,11 @@ pub(crate) fn solve(
             break;
         }
     }
-    debug_assert!((cost - sum_sq(&params, points)).abs() <= 1e-9 * cost.max(1e-30));
+    debug_assert!((data - sum_sq(&params, points)).abs() <= 1e-9 * data.max(1e-30));
     Ok(LocalResult {
         z,
         params,
-        cost,
+        cost: data,
         iterations,
         evaluations: evals,
         converged,

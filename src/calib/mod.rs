@@ -126,6 +126,10 @@ pub struct Options {
     pub outlier_scale_floor: f64,
     /// Largest fraction of the points that may be flagged as outliers.
     pub max_outlier_fraction: f64,
+    /// `default`: read the search ranges as a prior on the parameters and return the
+    /// maximum a-posteriori estimate (see the `default` module); noise-free points and
+    /// many points give the least-squares solution. `false`: plain least squares.
+    pub prior: bool,
     /// Cross-validation folds: `k = min(m, folds)`; 0 or 1 disables cross-validation
     /// (then `rms_validation` is NaN).
     pub folds: usize,
@@ -148,6 +152,7 @@ impl Default for Options {
             outlier_threshold: 4.5,
             outlier_scale_floor: 1e-6,
             max_outlier_fraction: 0.2,
+            prior: true,
             folds: 10,
         }
     }
@@ -240,6 +245,9 @@ pub struct Report {
     pub residuals_before: Vec<f64>,
     /// Residual norm of every given point with the calibrated geometry (m).
     pub residuals_after: Vec<f64>,
+    /// Weight λ (m², the estimated noise variance per coordinate) of the prior term in the
+    /// final fit of `default`; 0 when no prior was used.
+    pub prior_weight: f64,
     /// Convergence of the final fit: best RMS error against step and evaluations.
     pub history: Vec<HistoryPoint>,
 }

@@ -89,6 +89,9 @@ pub(crate) struct Subspace {
     pub nominal: Params,
     pub basis: DMatrix<f64>,
     pub coords: DMatrix<f64>,
+    /// Prior precision in subspace coordinates, `Wᵀ diag(1/sd²) W` (r×r, per m² or rad²
+    /// of the parameters): the term Σ((p − nominal)/sd)² = zᵀ·prior·z.
+    pub prior: DMatrix<f64>,
 }
 
 impl Subspace {

@@ -16,16 +16,17 @@
 //! population (seed + fold), `default` by its polish from the full fit (its global stage
 //! only chooses the basin, which the full fit has already found).
 
+use super::default::{self, DefaultSettings, PolishSettings};
 use super::ga::{self, GaSettings};
 use super::ident::{generic_rank, identifiability, Identifiability};
 use super::lsq::{self, Local, LocalSettings};
 use super::problem::{residual_norms, sum_sq, Subspace};
-use super::{default, HistoryPoint, Method, Options, Progress, Report, Stage};
+use super::{HistoryPoint, Method, Options, Progress, Report, Stage};
 use crate::calfile::CalibrationFile;
 use crate::csv::ControlPoint;
 use crate::error::{Error, Result};
 use crate::model;
-use crate::params::Params;
+use crate::params::{Params, N_PARAMS};
 use nalgebra::DVector;
 use std::time::Instant;
 
@@ -41,6 +42,8 @@ struct Fit {
     evaluations: u64,
     converged: bool,
     history: Vec<HistoryPoint>,
+    /// Prior weight used (m²), 0 for none.
+    ridge: f64,
 }
 
 /// How a fit starts.
@@ -75,6 +78,7 @@ fn fit(
                 method,
                 max_iterations: opts.max_iterations,
                 initial_damping,
+                ridge: 0.0,
                 stage,
                 evaluations_before,
                 progress,
@@ -85,7 +89,7 @@ fn fit(
         Start::Fresh => DVector::zeros(sub.dim()),
         Start::Warm(p) => sub.project(p),
     };
-    let r = match opts.method {
+    let (r, ridge) = match opts.method {
         Method::Gn | Method::Lm => {
             let kind = if opts.method == Method::Gn {
                 Local::GaussNewton
@@ -96,25 +100,34 @@ fn fit(
                 Start::Warm(_) if opts.method == Method::Lm => (z_start(&start), lsq::WARM),
                 _ => (DVector::zeros(sub.dim()), lsq::COLD),
             };
-            local(kind, z0, tau, progress)?
+            (local(kind, z0, tau, progress)?, 0.0)
         }
         Method::Default => match &start {
             Start::Fresh => default::run(
                 sub,
-                &nominal.search_range,
                 points,
-                opts.starts,
-                opts.max_iterations,
-                seed,
-                stage,
-                evaluations_before,
-                progress,
+                DefaultSettings {
+                    range: &nominal.search_range,
+                    starts: opts.starts,
+                    max_iterations: opts.max_iterations,
+                    seed,
+                    prior: opts.prior,
+                    stage,
+                    evaluations_before,
+                    progress,
+                },
             )?,
-            Start::Warm(_) => local(
-                Local::LevenbergMarquardt,
+            Start::Warm(_) => default::polish(
+                sub,
+                points,
                 z_start(&start),
-                lsq::WARM,
-                progress,
+                PolishSettings {
+                    max_iterations: opts.max_iterations,
+                    prior: opts.prior,
+                    stage,
+                    evaluations_before,
+                    progress,
+                },
             )?,
         },
         Method::Ga => {
@@ -159,10 +172,12 @@ fn fit(
                 evaluations: g.evaluations,
                 converged: g.converged,
                 history: g.history,
+                ridge: 0.0,
             });
         }
     };
     Ok(Fit {
+        ridge,
         params: r.params,
         cost: r.cost,
         iterations: r.iterations,
@@ -204,6 +219,11 @@ fn check_identifiable(
         )));
     }
     Ok(id)
+}
+
+/// Prior standard deviations: a uniform distribution over ± range has sd = range/√3.
+fn prior_sd(range: &[f64; N_PARAMS]) -> [f64; N_PARAMS] {
+    std::array::from_fn(|i| range[i] / 3f64.sqrt())
 }
 
 /// Median of |x| (destroys the order of `v`).
@@ -254,7 +274,8 @@ pub(crate) fn run(
     let tol = opts.rank_tolerance;
     let generic = generic_rank(nom, tol)?;
     let mut ident = check_identifiable(nom, points, generic, tol)?;
-    let mut sub = ident.subspace(nom);
+    let prior_sd = prior_sd(&nominal.search_range);
+    let mut sub = ident.subspace(nom, &prior_sd);
     let residuals_before = residual_norms(nom, points);
     let mut total_evals: u64 = 0;
     let all: Vec<usize> = (0..m).collect();
@@ -310,7 +331,7 @@ pub(crate) fn run(
             "outlier round {round}: excluding points {:?} and refitting",
             flagged
         );
-        let sub_new = id.subspace(nom);
+        let sub_new = id.subspace(nom, &prior_sd);
         let refit = fit(
             opts,
             nominal,
@@ -405,6 +426,7 @@ pub(crate) fn run(
         outliers_excluded: used.len() < m,
         residuals_before,
         residuals_after: residual_norms(&best.params, points),
+        prior_weight: best.ridge,
         history: best.history,
     })
 }

@@ -36,6 +36,9 @@ pub struct Args {
     /// Keep points flagged as outliers in the fit (they are still reported).
     #[arg(long)]
     keep_outliers: bool,
+    /// default: plain least squares, without reading the search ranges as a prior.
+    #[arg(long)]
+    no_prior: bool,
     /// Cross-validation folds (k = min(points, folds)); 0 disables.
     #[arg(long)]
     folds: Option<usize>,
@@ -72,6 +75,7 @@ fn options(args: &Args) -> Options {
         method: args.method,
         seed: args.seed,
         keep_outliers: args.keep_outliers,
+        prior: !args.no_prior,
         ..Options::default()
     };
     if let Some(g) = args.generations {

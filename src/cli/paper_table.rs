@@ -37,6 +37,12 @@ pub struct Args {
     /// 0.5 degree with the default ranges, a realistic manufacturing error).
     #[arg(long, default_value_t = 0.5)]
     error_fraction: f64,
+    /// Scale applied to the nominal file's search ranges (for the truth's errors, the GA
+    /// and the default method's starts). The paper does not give its ranges; 0.25 (±0.5 mm,
+    /// ±0.25° with the default ranges) gives the GA about the paper's pace; 1 is the file's
+    /// own ranges, where the paper's GA stalls above 0.02 mm.
+    #[arg(long, default_value_t = 0.25)]
+    range_scale: f64,
 }
 
 /// The paper's Table 1: (noisy, generation, best E in mm); generation 22529 is where the
@@ -151,11 +157,17 @@ fn run_ga(nominal: &CalibrationFile, sim: &Simulation, args: &Args) -> anyhow::R
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let nominal = CalibrationFile::read(&args.nominal)
+    let mut nominal = CalibrationFile::read(&args.nominal)
         .with_context(|| "paper-table needs a nominal geometry (--nominal)")?;
+    if !(args.range_scale > 0.0 && args.range_scale.is_finite()) {
+        anyhow::bail!("--range-scale must be positive");
+    }
+    for r in nominal.search_range.iter_mut() {
+        *r *= args.range_scale;
+    }
     println!(
-        "Table 1 of the paper beside this implementation: {} control points, simulated arm (truth = nominal + uniform errors within {} of the search ranges), seed {}, GA n = {}, Pc = 0.6, Pm = 0.03.",
-        args.points, args.error_fraction, args.seed, args.population
+        "Table 1 of the paper beside this implementation: {} control points, simulated arm (truth = nominal + uniform errors within {} of the search ranges, ranges {} x the file's), seed {}, GA n = {}, Pc = 0.6, Pm = 0.03.",
+        args.points, args.error_fraction, args.range_scale, args.seed, args.population
     );
     println!(
         "E = RMS over the control points; held-out = RMS against the truth on 1000 fresh poses.\n"
