@@ -1,9 +1,14 @@
 //! Subcommands of the `armcmm` binary.
 
+mod bag_info;
 mod calibrate;
 mod fk;
+mod node;
 mod paper_table;
+mod points;
+mod replay;
 mod report_svg;
+mod simulate;
 
 use clap::{Parser, Subcommand};
 
@@ -19,6 +24,16 @@ struct Cli {
 enum Command {
     /// Forward kinematics: joint readings CSV in, probe positions `x,y,z` (m) out.
     Fk(fk::Args),
+    /// Record a simulated arm session (joint states + tracker readings) into a bag, with its truth.
+    Simulate(simulate::Args),
+    /// Topics, types, message counts and time span of a bag.
+    BagInfo(bag_info::Args),
+    /// Every JointState of a bag through the model -> PointStamped (same stamps), or a summary.
+    Replay(replay::Args),
+    /// Control points paired from a bag, as CSV on stdout (pairing report on stderr).
+    Points(points::Args),
+    /// The ROS 2 node: joint_states in, probe/position, /tf and /diagnostics out.
+    Node(node::Args),
     /// Calibrate: a nominal geometry and control points in, a calibrated geometry out.
     Calibrate(calibrate::Args),
     /// The paper's Table 1 reproduced on a simulated arm, beside the default method.
@@ -30,6 +45,11 @@ pub fn run() -> anyhow::Result<()> {
     let cli = Cli::parse();
     match cli.command {
         Command::Fk(args) => fk::run(args),
+        Command::Simulate(args) => simulate::run(args),
+        Command::BagInfo(args) => bag_info::run(args),
+        Command::Replay(args) => replay::run(args),
+        Command::Points(args) => points::run(args),
+        Command::Node(args) => node::run(args),
         Command::Calibrate(args) => calibrate::run(args),
         Command::PaperTable(args) => paper_table::run(args),
     }
