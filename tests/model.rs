@@ -124,8 +124,9 @@ proptest! {
                     continue;
                 }
                 // Entries that are not zero: relative error below 1e-6, with an absolute
-                // floor at the finite-difference rounding level (~1e-10 m per unit).
-                let rel = (a - fd[r]).abs() / a.abs().max(1e-4);
+                // floor at the finite-difference rounding level: eps·|P|/h ≈ 2.2e-16 ·
+                // 1.2 m / 1e-6 ≈ 3e-10 m per unit, so the floor is 1e-3 · 1e-6 = 1e-9.
+                let rel = (a - fd[r]).abs() / a.abs().max(1e-3);
                 prop_assert!(rel < 1e-6, "{} row {}: analytic {} fd {}", PARAM_NAMES[i], r, a, fd[r]);
             }
         }
