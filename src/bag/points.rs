@@ -46,6 +46,12 @@ pub fn pair_bag(
     cfg: &PairingConfig,
 ) -> Result<BagPairing> {
     cfg.validate()?;
+    if topics.joints == topics.reference {
+        return Err(crate::error::Error::Invalid(format!(
+            "the joint and reference topics are both {}",
+            topics.joints
+        )));
+    }
     let mut jt = TopicCheck::<JointState>::new(&topics.joints);
     let mut rt = TopicCheck::<PointStamped>::new(&topics.reference);
     let mut joints = Vec::new();
@@ -66,6 +72,7 @@ pub fn pair_bag(
                     refused[i] += 1;
                 }
             }
+            rt.note(&m);
         } else if let Some(ps) = rt.decode(bag, &m)? {
             refs.push(ReferenceSample::from_msg(&ps));
         }

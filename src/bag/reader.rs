@@ -433,6 +433,15 @@ impl<T: RosMessage> TopicCheck<T> {
         &self.topic
     }
 
+    /// Notes a message of another topic handled elsewhere (for the error listing the
+    /// topics there are).
+    pub fn note(&mut self, m: &BagMessage<'_>) {
+        if m.channel.topic != self.topic && !self.seen_topics.contains_key(&m.channel.topic) {
+            self.seen_topics
+                .insert(m.channel.topic.clone(), m.channel.schema_name.clone());
+        }
+    }
+
     /// `Ok(None)` for a message of another topic; `Ok(Some(msg))` decoded; `Err` if the
     /// topic's channel does not carry `T`. A message that fails to decode is counted and
     /// gives `Ok(None)`.

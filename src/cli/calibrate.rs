@@ -17,6 +17,12 @@ pub struct Args {
     /// Control points CSV: theta0,theta1,alpha1,theta2,alpha2,theta3,x,y,z (rad, m).
     #[arg(long)]
     points: Option<PathBuf>,
+    /// A recorded session (rosbag2 MCAP): JointState and reference PointStamped topics,
+    /// paired into control points where the arm was still (report on stderr).
+    #[arg(long)]
+    bag: Option<PathBuf>,
+    #[command(flatten)]
+    pairing: super::points::BagPairingArgs,
     /// Method: default (multi-start + least-squares polish), ga (the paper's GA),
     /// gn (the paper's Gauss–Newton iteration), lm (Levenberg–Marquardt).
     #[arg(long, default_value = "default")]
@@ -53,9 +59,13 @@ pub struct Args {
 
 /// The control points and a name for their source. Exactly one source must be given.
 pub fn load_points(args: &Args) -> anyhow::Result<(Vec<ControlPoint>, String)> {
-    let sources = usize::from(args.points.is_some());
+    let sources = usize::from(args.points.is_some()) + usize::from(args.bag.is_some());
     if sources != 1 {
-        bail!("give exactly one source of control points (--points CSV)");
+        bail!("give exactly one source of control points (--points CSV or --bag MCAP)");
+    }
+    if let Some(path) = &args.bag {
+        let pts = super::points::read_bag_points(path, &args.pairing)?;
+        return Ok((pts, path.display().to_string()));
     }
     if let Some(path) = &args.points {
         let f = std::fs::File::open(path)

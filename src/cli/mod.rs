@@ -2,6 +2,7 @@
 
 mod bag_info;
 mod calibrate;
+mod evaluate;
 mod fk;
 mod node;
 mod paper_table;
@@ -32,6 +33,8 @@ enum Command {
     Replay(replay::Args),
     /// Control points paired from a bag, as CSV on stdout (pairing report on stderr).
     Points(points::Args),
+    /// A geometry's error on a session's control points (vs the reference; vs the truth if given).
+    Evaluate(evaluate::Args),
     /// The ROS 2 node: joint_states in, probe/position, /tf and /diagnostics out.
     Node(node::Args),
     /// Calibrate: a nominal geometry and control points in, a calibrated geometry out.
@@ -49,6 +52,7 @@ pub fn run() -> anyhow::Result<()> {
         Command::BagInfo(args) => bag_info::run(args),
         Command::Replay(args) => replay::run(args),
         Command::Points(args) => points::run(args),
+        Command::Evaluate(args) => evaluate::run(args),
         Command::Node(args) => node::run(args),
         Command::Calibrate(args) => calibrate::run(args),
         Command::PaperTable(args) => paper_table::run(args),
