@@ -2,6 +2,7 @@
 
 mod bag_info;
 mod calibrate;
+mod demo;
 mod evaluate;
 mod fk;
 mod node;
@@ -37,6 +38,8 @@ enum Command {
     Evaluate(evaluate::Args),
     /// The ROS 2 node: joint_states in, probe/position, /tf and /diagnostics out.
     Node(node::Args),
+    /// A simulated arm publishing joint_states and reference_point live over DDS.
+    Demo(demo::Args),
     /// Calibrate: a nominal geometry and control points in, a calibrated geometry out.
     Calibrate(calibrate::Args),
     /// The paper's Table 1 reproduced on a simulated arm, beside the default method.
@@ -54,6 +57,7 @@ pub fn run() -> anyhow::Result<()> {
         Command::Points(args) => points::run(args),
         Command::Evaluate(args) => evaluate::run(args),
         Command::Node(args) => node::run(args),
+        Command::Demo(args) => demo::run(args),
         Command::Calibrate(args) => calibrate::run(args),
         Command::PaperTable(args) => paper_table::run(args),
     }
