@@ -124,8 +124,10 @@ proptest! {
                     continue;
                 }
                 // Entries that are not zero: relative error below 1e-6, with an absolute
-                // floor at the finite-difference rounding level (~1e-10 m per unit).
-                let rel = (a - fd[r]).abs() / a.abs().max(1e-4);
+                // floor at the finite-difference rounding level: positions of ~1 m carry
+                // ~1e-16 m rounding, over 2h = 2e-6 that is a few 1e-10 per unit, so the
+                // floor is 1e-3 (absolute 1e-9; 1e-4 failed on seen cases at 2e-10).
+                let rel = (a - fd[r]).abs() / a.abs().max(1e-3);
                 prop_assert!(rel < 1e-6, "{} row {}: analytic {} fd {}", PARAM_NAMES[i], r, a, fd[r]);
             }
         }
