@@ -129,6 +129,7 @@ pub(crate) fn run(
         PolishSettings {
             max_iterations: s.max_iterations,
             prior: s.prior,
+            ridge: None,
             stage: s.stage,
             evaluations_before: s.evaluations_before + evals,
             progress: s.progress,
@@ -152,6 +153,8 @@ pub(crate) fn run(
 pub(crate) struct PolishSettings<'a> {
     pub max_iterations: usize,
     pub prior: bool,
+    /// A prior weight to use instead of estimating it (m²); `None` estimates it.
+    pub ridge: Option<f64>,
     pub stage: Stage,
     pub evaluations_before: u64,
     pub progress: &'a mut dyn FnMut(&Progress) -> bool,
@@ -172,6 +175,25 @@ pub(crate) fn polish(
     z0: DVector<f64>,
     s: PolishSettings<'_>,
 ) -> Result<DefaultResult> {
+    if let Some(ridge) = s.ridge.filter(|_| s.prior) {
+        // The prior weight is given (a cross-validation fold reuses the full fit's noise
+        // estimate, a single scalar): straight to the MAP estimate.
+        let map = lsq::solve(
+            sub,
+            points,
+            z0,
+            LocalSettings {
+                method: Local::LevenbergMarquardt,
+                max_iterations: s.max_iterations,
+                initial_damping: lsq::WARM,
+                ridge,
+                stage: s.stage,
+                evaluations_before: s.evaluations_before,
+                progress: s.progress,
+            },
+        )?;
+        return Ok((map, ridge));
+    }
     let ls = lsq::solve(
         sub,
         points,
@@ -187,7 +209,9 @@ pub(crate) fn polish(
         },
     )?;
     let dof = 3 * points.len() as i64 - sub.dim() as i64;
-    if !s.prior || dof <= 0 || ls.cost == 0.0 {
+    // Residuals at rounding level (noise-free points): the prior weight would be ~0.
+    let exact = ls.cost <= 1e-24 * points.len() as f64;
+    if !s.prior || dof <= 0 || exact {
         return Ok((ls, 0.0));
     }
     let ridge = ls.cost / dof as f64;

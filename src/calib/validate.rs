@@ -50,8 +50,9 @@ struct Fit {
 enum Start {
     /// As the method starts on its own (nominal, or the GA's random population).
     Fresh,
-    /// From a previous fit (outlier rounds, cross-validation of `default`).
-    Warm(Params),
+    /// From a previous fit (outlier rounds, cross-validation of `default`), with the prior
+    /// weight to reuse (cross-validation) or `None` to estimate it afresh.
+    Warm(Params, Option<f64>),
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -87,7 +88,7 @@ fn fit(
     };
     let z_start = |start: &Start| match start {
         Start::Fresh => DVector::zeros(sub.dim()),
-        Start::Warm(p) => sub.project(p),
+        Start::Warm(p, _) => sub.project(p),
     };
     let (r, ridge) = match opts.method {
         Method::Gn | Method::Lm => {
@@ -97,7 +98,7 @@ fn fit(
                 Local::LevenbergMarquardt
             };
             let (z0, tau) = match &start {
-                Start::Warm(_) if opts.method == Method::Lm => (z_start(&start), lsq::WARM),
+                Start::Warm(..) if opts.method == Method::Lm => (z_start(&start), lsq::WARM),
                 _ => (DVector::zeros(sub.dim()), lsq::COLD),
             };
             (local(kind, z0, tau, progress)?, 0.0)
@@ -117,13 +118,14 @@ fn fit(
                     progress,
                 },
             )?,
-            Start::Warm(_) => default::polish(
+            Start::Warm(_, ridge) => default::polish(
                 sub,
                 points,
                 z_start(&start),
                 PolishSettings {
                     max_iterations: opts.max_iterations,
                     prior: opts.prior,
+                    ridge: *ridge,
                     stage,
                     evaluations_before,
                     progress,
@@ -340,7 +342,7 @@ pub(crate) fn run(
             if opts.method == Method::Ga {
                 Start::Fresh
             } else {
-                Start::Warm(best.params)
+                Start::Warm(best.params, None)
             },
             opts.seed.wrapping_add(round as u64),
             Stage::Outliers { round },
@@ -382,7 +384,7 @@ pub(crate) fn run(
                 .map(|i| fitted[i])
                 .collect();
             let start = match opts.method {
-                Method::Default => Start::Warm(best.params),
+                Method::Default => Start::Warm(best.params, Some(best.ridge).filter(|r| *r > 0.0)),
                 _ => Start::Fresh,
             };
             let r = fit(

@@ -187,29 +187,33 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             args.seed.wrapping_mul(2).wrapping_add(noisy as u64),
         );
         let ga = run_ga(&nominal, &sim, &args)?;
-        for &(n, generation, paper) in PAPER.iter().filter(|r| r.0 == noisy) {
+        let mut rows: Vec<(usize, Option<f64>)> = PAPER
+            .iter()
+            .filter(|r| r.0 == noisy)
+            .map(|r| (r.1, Some(r.2)))
+            .collect();
+        for generation in [30_000usize, 40_000] {
+            if !rows.iter().any(|r| r.0 == generation) {
+                rows.push((generation, None));
+            }
+        }
+        rows.sort_by_key(|r| r.0);
+        for (generation, paper) in rows {
+            let paper_text = paper.map_or("-".to_string(), |v| v.to_string());
             if !noisy && generation == 22_529 {
                 let ours = ga.first_below_eps.map_or(
                     format!("not within {} generations", args.generations),
                     |g| format!("reached ε = 0.02 at generation {g}"),
                 );
-                println!("| {label} | {generation} (paper: reached ε = 0.02) | {paper} | {ours} |");
+                println!(
+                    "| {label} | {generation} (paper: reached ε = 0.02) | {paper_text} | {ours} |"
+                );
                 continue;
             }
-            let _ = n;
-            let ours =
-                ga.e.get(generation)
-                    .filter(|v| v.is_finite())
-                    .map_or("-".to_string(), |v| format!("{:.6}", v * 1e3));
-            println!("| {label} | {generation} | {paper} | {ours} |");
-        }
-        for generation in [30_000usize, 40_000] {
-            if PAPER.iter().any(|r| r.0 == noisy && r.1 == generation) {
+            let Some(v) = ga.e.get(generation).filter(|v| v.is_finite()) else {
                 continue;
-            }
-            if let Some(v) = ga.e.get(generation).filter(|v| v.is_finite()) {
-                println!("| {label} | {generation} | - | {:.6} |", v * 1e3);
-            }
+            };
+            println!("| {label} | {generation} | {paper_text} | {:.6} |", v * 1e3);
         }
         let t = Instant::now();
         let d = calibrate(
