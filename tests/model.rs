@@ -96,22 +96,21 @@ fn arb_joints() -> impl Strategy<Value = Joints> {
     proptest::array::uniform6(-std::f64::consts::PI..std::f64::consts::PI)
 }
 
-/// Central difference of the position with respect to parameter `i`.
+/// Fourth-order central difference (five-point stencil) of the position with respect to
+/// parameter `i`: truncation error ~h^4, rounding ~eps/h, both near 1e-13 m at h = 1e-3.
 fn central_difference(p: &Params, q: &Joints, i: usize) -> [f64; 3] {
-    let h = match ParamKind::of(i) {
-        ParamKind::Length => 1e-6,
-        ParamKind::Angle => 1e-6,
+    let h = 1e-3;
+    let at = |k: f64| {
+        let mut x = *p;
+        x.0[i] += k * h;
+        position(&x, q)
     };
-    let mut plus = *p;
-    let mut minus = *p;
-    plus.0[i] += h;
-    minus.0[i] -= h;
-    let d = (position(&plus, q) - position(&minus, q)) / (2.0 * h);
+    let d = (at(-2.0) - at(-1.0) * 8.0 + at(1.0) * 8.0 - at(2.0)) / (12.0 * h);
     [d.x, d.y, d.z]
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(300))]
+    #![proptest_config(ProptestConfig::with_cases(1000))]
 
     #[test]
     fn jacobian_matches_central_differences(p in arb_params(), q in arb_joints()) {
@@ -123,9 +122,9 @@ proptest! {
                 if a == 0.0 && fd[r].abs() < 1e-9 {
                     continue;
                 }
-                // Entries that are not zero: relative error below 1e-6, with an absolute
-                // floor at the finite-difference rounding level (~1e-10 m per unit).
-                let rel = (a - fd[r]).abs() / a.abs().max(1e-4);
+                // Entries that are not zero: relative error below 1e-6; entries smaller
+                // than 1e-6 must agree to 1e-12 absolute (the difference's own accuracy).
+                let rel = (a - fd[r]).abs() / a.abs().max(1e-6);
                 prop_assert!(rel < 1e-6, "{} row {}: analytic {} fd {}", PARAM_NAMES[i], r, a, fd[r]);
             }
         }
