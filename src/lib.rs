@@ -5,12 +5,23 @@
 //! node and the command-line tool in the `armcmm` binary are thin layers over it.
 //! Units are SI throughout: metres and radians.
 
+pub mod bag;
 pub mod calfile;
+pub mod calib;
 pub mod csv;
+pub mod diagnostics;
 pub mod error;
+pub mod ingest;
+pub mod livecal;
 pub mod model;
 pub mod msgs;
+pub mod nodeconfig;
+pub mod pairing;
 pub mod params;
+pub mod replay;
+pub mod rosargs;
+pub mod sim;
+pub mod srv;
 
 pub use calfile::CalibrationFile;
 pub use csv::ControlPoint;
