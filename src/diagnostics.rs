@@ -58,12 +58,15 @@ pub struct InputStats {
     window_lag_max: f64,
     /// Last completed window: (rate Hz, mean lag s, max lag s).
     last_window: Option<(f64, f64, f64)>,
+    /// Receive time of the newest accepted message (s).
+    pub last_accepted_at: Option<f64>,
 }
 
 impl InputStats {
     /// Records an accepted message received at `now` with stamp `stamp` (both s).
     pub fn accept(&mut self, now: f64, stamp: f64) {
         self.accepted += 1;
+        self.last_accepted_at = Some(now);
         if self.window_start.is_none() {
             self.window_start = Some(now);
         }
@@ -78,6 +81,11 @@ impl InputStats {
     /// Records a rejected message.
     pub fn reject(&mut self, reason: Reject) {
         self.rejected[reason.index()] += 1;
+    }
+
+    /// Seconds since the newest accepted message at `now` (None if none yet).
+    pub fn age(&self, now: f64) -> Option<f64> {
+        self.last_accepted_at.map(|t| (now - t).max(0.0))
     }
 
     /// Total rejected.
@@ -169,6 +177,31 @@ pub fn input_level(rate: f64, rejected_in_window: u64) -> (u8, String) {
     }
 }
 
+/// The level and message for an input topic (`what`: e.g. "joint states") given the
+/// window's rate, the rejections in it and the age of the newest accepted message (s):
+/// STALE when nothing ever came or nothing for longer than `stale_after` (s), with the
+/// age; WARN when something was rejected in the window; OK otherwise. Data coming back
+/// returns the status to OK at the next report.
+pub fn input_status(
+    what: &str,
+    rate: f64,
+    rejected_in_window: u64,
+    age: Option<f64>,
+    stale_after: f64,
+) -> (u8, String) {
+    match age {
+        None => (level::STALE, format!("no {what} received yet")),
+        Some(a) if a > stale_after => (
+            level::STALE,
+            format!("no {what} for {a:.1} s (stale after {stale_after} s)"),
+        ),
+        Some(_) if rejected_in_window > 0 => {
+            (level::WARN, format!("{rejected_in_window} {what} rejected"))
+        }
+        Some(_) => (level::OK, format!("receiving {what} ({rate:.1} Hz)")),
+    }
+}
+
 /// A DiagnosticStatus.
 pub fn status(
     level: u8,
@@ -199,6 +232,20 @@ mod tests {
         assert_eq!(t.allow("a", 0.9), None);
         assert_eq!(t.allow("a", 1.0), Some(2));
         assert_eq!(t.allow("a", 1.1), None);
+    }
+
+    #[test]
+    fn stale_and_recovered() {
+        assert_eq!(input_status("x", 0.0, 0, None, 2.0).0, level::STALE);
+        let (l, m) = input_status("joint states", 0.0, 0, Some(3.5), 2.0);
+        assert_eq!(l, level::STALE);
+        assert!(m.contains("3.5 s"), "{m}");
+        assert_eq!(input_status("x", 0.0, 0, Some(1.0), 2.0).0, level::OK);
+        assert_eq!(input_status("x", 10.0, 2, Some(0.0), 2.0).0, level::WARN);
+        let mut s = InputStats::default();
+        assert_eq!(s.age(5.0), None);
+        s.accept(5.0, 4.9);
+        assert_eq!(s.age(7.5), Some(2.5));
     }
 
     #[test]

@@ -26,11 +26,26 @@ pub enum Reject {
     BackwardStamp,
     /// A reference point not in the expected frame.
     WrongFrame,
+    /// More than [`MAX_JOINTS`] names or positions (a malformed or hostile message).
+    TooLarge,
+    /// The stamp is further ahead of the receive clock than the allowed lead.
+    FutureStamp,
+    /// The bytes did not decode as the topic's type.
+    Undecodable,
 }
+
+/// Most names (and array entries) a JointState may carry; larger messages are rejected
+/// before the name matching, which is linear in the count.
+pub const MAX_JOINTS: usize = 256;
+
+/// Consecutive stamps behind the accepted timeline, themselves in order, after which the
+/// source is taken to have restarted its clock (a looping bag, a restarted driver): the new
+/// timeline is accepted from then on.
+pub const CLOCK_RESET_AFTER: u32 = 20;
 
 impl Reject {
     /// Every reason, in a stable order (for counters and diagnostics).
-    pub const ALL: [Reject; 7] = [
+    pub const ALL: [Reject; 10] = [
         Reject::MissingJoint,
         Reject::DuplicateJoint,
         Reject::LengthMismatch,
@@ -38,6 +53,9 @@ impl Reject {
         Reject::ZeroStamp,
         Reject::BackwardStamp,
         Reject::WrongFrame,
+        Reject::TooLarge,
+        Reject::FutureStamp,
+        Reject::Undecodable,
     ];
 
     /// A short snake_case key.
@@ -50,6 +68,9 @@ impl Reject {
             Reject::ZeroStamp => "zero_stamp",
             Reject::BackwardStamp => "backward_stamp",
             Reject::WrongFrame => "wrong_frame",
+            Reject::TooLarge => "too_large",
+            Reject::FutureStamp => "future_stamp",
+            Reject::Undecodable => "undecodable",
         }
     }
 
@@ -72,13 +93,81 @@ impl Rejection {
     }
 }
 
+/// The stamp rules of one input topic: not zero, not ahead of the receive clock by more
+/// than a lead, not before the previous accepted stamp, except that a sustained jump back
+/// ([`CLOCK_RESET_AFTER`] ordered stamps) is a clock reset.
+#[derive(Debug, Clone, Default)]
+pub struct StampGuard {
+    last: Option<Time>,
+    /// Stamps behind `last` seen in a row, and the newest of them.
+    behind: Option<(u32, Time)>,
+    /// Clock resets accepted so far.
+    pub resets: u64,
+}
+
+impl StampGuard {
+    /// Checks `stamp` received at `now` (None: no future check) with `max_lead` (s).
+    pub fn check(
+        &mut self,
+        stamp: Time,
+        now: Option<Time>,
+        max_lead: f64,
+    ) -> std::result::Result<(), Rejection> {
+        if stamp == Time::default() {
+            return Err(Rejection::new(Reject::ZeroStamp, "stamp is zero".into()));
+        }
+        if let Some(now) = now {
+            let lead = (stamp.to_nanos() as f64 - now.to_nanos() as f64) * 1e-9;
+            if lead > max_lead {
+                return Err(Rejection::new(
+                    Reject::FutureStamp,
+                    format!(
+                        "stamp {}.{:09} is {lead:.3} s ahead of the receive clock (at most {max_lead} s allowed)",
+                        stamp.sec, stamp.nanosec
+                    ),
+                ));
+            }
+        }
+        if let Some(prev) = self.last {
+            if stamp < prev {
+                let run = match self.behind {
+                    Some((n, newest)) if stamp >= newest => n + 1,
+                    _ => 1,
+                };
+                if run >= CLOCK_RESET_AFTER {
+                    log::warn!(
+                        "stamps went back from {}.{:09} to {}.{:09} and stayed there: clock reset, following the new timeline",
+                        prev.sec, prev.nanosec, stamp.sec, stamp.nanosec
+                    );
+                    self.behind = None;
+                    self.resets += 1;
+                    self.last = Some(stamp);
+                    return Ok(());
+                }
+                self.behind = Some((run, stamp));
+                return Err(Rejection::new(
+                    Reject::BackwardStamp,
+                    format!(
+                        "stamp {}.{:09} is before the previous {}.{:09}",
+                        stamp.sec, stamp.nanosec, prev.sec, prev.nanosec
+                    ),
+                ));
+            }
+        }
+        self.behind = None;
+        self.last = Some(stamp);
+        Ok(())
+    }
+}
+
 /// Turns JointState messages into joint readings in model order.
 #[derive(Debug, Clone)]
 pub struct JointMatcher {
     wanted: [String; N_JOINTS],
     /// The last message's name list and the indices found in it (names rarely change).
     cache: Option<(Vec<String>, [usize; N_JOINTS])>,
-    last_stamp: Option<Time>,
+    /// Stamp rules (public for the clock-reset count).
+    pub stamps: StampGuard,
 }
 
 impl JointMatcher {
@@ -102,7 +191,7 @@ impl JointMatcher {
         Ok(JointMatcher {
             wanted: std::array::from_fn(|i| names[i].clone()),
             cache: None,
-            last_stamp: None,
+            stamps: StampGuard::default(),
         })
     }
 
@@ -141,6 +230,29 @@ impl JointMatcher {
     /// The six readings (rad) in model order, or why the message cannot be used. An
     /// accepted message's stamp becomes the one later stamps must not go back from.
     pub fn extract(&mut self, msg: &JointState) -> std::result::Result<Joints, Rejection> {
+        self.extract_at(msg, None, f64::INFINITY)
+    }
+
+    /// As [`JointMatcher::extract`], also rejecting a stamp more than `max_lead` (s) ahead
+    /// of `now` (the receive time), so one stamp from the future cannot block the stream.
+    pub fn extract_at(
+        &mut self,
+        msg: &JointState,
+        now: Option<Time>,
+        max_lead: f64,
+    ) -> std::result::Result<Joints, Rejection> {
+        let longest = msg
+            .name
+            .len()
+            .max(msg.position.len())
+            .max(msg.velocity.len())
+            .max(msg.effort.len());
+        if longest > MAX_JOINTS {
+            return Err(Rejection::new(
+                Reject::TooLarge,
+                format!("{longest} entries (at most {MAX_JOINTS})"),
+            ));
+        }
         let idx = self.indices(&msg.name)?;
         if msg.position.len() != msg.name.len() {
             return Err(Rejection::new(
@@ -159,35 +271,17 @@ impl JointMatcher {
                 format!("joint `{}` position is {}", self.wanted[k], q[k]),
             ));
         }
-        check_stamp(msg.header.stamp, &mut self.last_stamp)?;
+        self.stamps.check(msg.header.stamp, now, max_lead)?;
         Ok(q)
     }
-}
-
-fn check_stamp(stamp: Time, last: &mut Option<Time>) -> std::result::Result<(), Rejection> {
-    if stamp == Time::default() {
-        return Err(Rejection::new(Reject::ZeroStamp, "stamp is zero".into()));
-    }
-    if let Some(prev) = *last {
-        if stamp < prev {
-            return Err(Rejection::new(
-                Reject::BackwardStamp,
-                format!(
-                    "stamp {}.{:09} is before the previous {}.{:09}",
-                    stamp.sec, stamp.nanosec, prev.sec, prev.nanosec
-                ),
-            ));
-        }
-    }
-    *last = Some(stamp);
-    Ok(())
 }
 
 /// Checks reference points: expected frame, finite coordinates, stamps that do not go back.
 #[derive(Debug, Clone)]
 pub struct ReferenceChecker {
     frame: String,
-    last_stamp: Option<Time>,
+    /// Stamp rules (public for the clock-reset count).
+    pub stamps: StampGuard,
 }
 
 impl ReferenceChecker {
@@ -195,7 +289,7 @@ impl ReferenceChecker {
     pub fn new(frame: &str) -> Self {
         ReferenceChecker {
             frame: frame.to_string(),
-            last_stamp: None,
+            stamps: StampGuard::default(),
         }
     }
 
@@ -203,6 +297,17 @@ impl ReferenceChecker {
     pub fn check(
         &mut self,
         msg: &PointStamped,
+    ) -> std::result::Result<(Time, Vector3<f64>), Rejection> {
+        self.check_at(msg, None, f64::INFINITY)
+    }
+
+    /// As [`ReferenceChecker::check`], also rejecting stamps more than `max_lead` (s) ahead
+    /// of `now`.
+    pub fn check_at(
+        &mut self,
+        msg: &PointStamped,
+        now: Option<Time>,
+        max_lead: f64,
     ) -> std::result::Result<(Time, Vector3<f64>), Rejection> {
         if msg.header.frame_id != self.frame {
             return Err(Rejection::new(
@@ -220,7 +325,7 @@ impl ReferenceChecker {
                 format!("reference point ({}, {}, {})", p.x, p.y, p.z),
             ));
         }
-        check_stamp(msg.header.stamp, &mut self.last_stamp)?;
+        self.stamps.check(msg.header.stamp, now, max_lead)?;
         Ok((msg.header.stamp, p))
     }
 }
@@ -300,6 +405,50 @@ mod tests {
             Reject::BackwardStamp
         );
         assert!(m.extract(&msg(&n, &ok, 10)).is_ok(), "equal stamp is fine");
+    }
+
+    #[test]
+    fn huge_future_and_looping_stamps() {
+        let mut m = JointMatcher::new(&names()).unwrap();
+        let n = JOINT_NAMES;
+        let ok = [0.1; 6];
+        let mut big: Vec<String> = (0..MAX_JOINTS + 1).map(|i| format!("j{i}")).collect();
+        big[..6].clone_from_slice(&names());
+        let mut js = msg(&n, &ok, 1);
+        js.name = big;
+        js.position = vec![0.0; MAX_JOINTS + 1];
+        assert_eq!(m.extract(&js).unwrap_err().reason, Reject::TooLarge);
+        let now = Time {
+            sec: 100,
+            nanosec: 0,
+        };
+        assert_eq!(
+            m.extract_at(&msg(&n, &ok, 102), Some(now), 1.0)
+                .unwrap_err()
+                .reason,
+            Reject::FutureStamp
+        );
+        // The future stamp did not become the floor.
+        assert!(m.extract_at(&msg(&n, &ok, 100), Some(now), 1.0).is_ok());
+        // A loop back to 10: rejected until CLOCK_RESET_AFTER ordered stamps, then followed.
+        for k in 0..CLOCK_RESET_AFTER - 1 {
+            assert_eq!(
+                m.extract(&msg(&n, &ok, 10 + k as i32)).unwrap_err().reason,
+                Reject::BackwardStamp
+            );
+        }
+        assert_eq!(m.stamps.resets, 0);
+        assert!(m
+            .extract(&msg(&n, &ok, 10 + CLOCK_RESET_AFTER as i32))
+            .is_ok());
+        assert_eq!(m.stamps.resets, 1);
+        assert!(m.extract(&msg(&n, &ok, 99)).is_ok());
+        // A single reordered message never resets: the run restarts when stamps disorder.
+        for k in 0..3 * CLOCK_RESET_AFTER {
+            let sec = if k % 2 == 0 { 50 } else { 40 };
+            assert!(m.extract(&msg(&n, &ok, sec)).is_err());
+        }
+        assert_eq!(m.stamps.resets, 1);
     }
 
     #[test]

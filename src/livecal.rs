@@ -29,6 +29,62 @@ pub fn validates(rms_validation: f64, rms_current: f64) -> std::result::Result<(
     }
 }
 
+/// One `~/calibrate` outcome with its evidence, a line of `<calibration>.history.jsonl`.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct HistoryEntry {
+    /// Wall-clock time (s since the epoch).
+    pub time_s: f64,
+    pub method: String,
+    /// Applied past the validation gate on request.
+    pub forced: bool,
+    /// Asked to apply.
+    pub apply: bool,
+    /// Became the calibration in use (and the file).
+    pub applied: bool,
+    pub points_total: usize,
+    pub points_used: usize,
+    /// Indices into the gathered points flagged as outliers.
+    pub outliers: Vec<usize>,
+    pub outliers_excluded: bool,
+    /// RMS (m) of the calibration in use over the fitted points.
+    pub rms_in_use: f64,
+    /// RMS (m) of the nominal geometry, of the fit, and cross-validated.
+    pub rms_before: f64,
+    pub rms_after: f64,
+    pub rms_validation: f64,
+    /// The validation gate's verdict (`passed` or why not).
+    pub gate: String,
+    pub message: String,
+    /// The 24 parameters before and of the result (m, rad), so every file ever in use can
+    /// be rebuilt from the history.
+    pub previous: Vec<f64>,
+    pub new: Vec<f64>,
+}
+
+/// The history path of `path`: `<path>.history.jsonl`.
+pub fn history_path(path: &Path) -> PathBuf {
+    let mut s = path.as_os_str().to_owned();
+    s.push(".history.jsonl");
+    PathBuf::from(s)
+}
+
+/// Appends `entry` as one JSON line to `<path>.history.jsonl` (non-finite numbers as
+/// null) and syncs it to disk. Lines are only ever appended.
+pub fn append_history(path: &Path, entry: &HistoryEntry) -> Result<()> {
+    use std::io::Write as _;
+    let h = history_path(path);
+    let mut line =
+        serde_json::to_string(entry).map_err(|e| Error::Invalid(format!("history entry: {e}")))?;
+    line.push('\n');
+    let mut f = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(&h)
+        .map_err(|e| Error::io(&h, e))?;
+    f.write_all(line.as_bytes()).map_err(|e| Error::io(&h, e))?;
+    f.sync_data().map_err(|e| Error::io(&h, e))
+}
+
 /// The backup path of `path`: `<path>.bak`.
 pub fn backup_path(path: &Path) -> PathBuf {
     let mut s = path.as_os_str().to_owned();

@@ -50,6 +50,47 @@ pub struct NodeConfig {
     pub calibration_method: String,
     /// Seed for the calibration's random parts.
     pub calibration_seed: u64,
+    /// If non-empty, the calibration file's `arm_id` must equal it (at start and in every
+    /// file the node writes), so one arm's calibration cannot drive another.
+    pub arm_id: String,
+    /// Largest lead of a message stamp over the receive clock (s); beyond it the message
+    /// is rejected as `future_stamp`. Infinite when the parameter is 0 (the default: sim
+    /// time and fast replays run ahead of the wall clock).
+    pub max_stamp_lead: f64,
+    /// Joint states older than this (s) make their diagnostic STALE.
+    pub joint_timeout: f64,
+    /// Reference points older than this (s) make their diagnostic STALE.
+    pub reference_timeout: f64,
+}
+
+/// Checks that `cal` (read from `path`) belongs to the arm `arm_id`: nothing to check when
+/// `arm_id` is empty; otherwise the file's `arm_id` metadata must be present and equal.
+pub fn check_arm_id(
+    arm_id: &str,
+    cal: &crate::CalibrationFile,
+    path: &std::path::Path,
+) -> Result<()> {
+    if arm_id.is_empty() {
+        return Ok(());
+    }
+    let found = cal.metadata.get("arm_id").map(|v| match v {
+        serde_norway::Value::String(s) => s.clone(),
+        serde_norway::Value::Number(n) => n.to_string(),
+        other => format!("{other:?}"),
+    });
+    match found {
+        Some(f) if f == arm_id => Ok(()),
+        Some(f) => Err(Error::CalibrationFile {
+            path: path.to_path_buf(),
+            message: format!("arm_id is `{f}` but this node is arm `{arm_id}` (parameter arm_id)"),
+        }),
+        None => Err(Error::CalibrationFile {
+            path: path.to_path_buf(),
+            message: format!(
+                "no arm_id in the file, and parameter arm_id is `{arm_id}`: cannot confirm it is this arm's"
+            ),
+        }),
+    }
 }
 
 /// Every declared parameter with its default, in declaration order.
@@ -75,6 +116,10 @@ pub fn declared() -> Vec<(&'static str, ParamValue)> {
         ("pairing.history", Double(10.0)),
         ("calibration.method", String("default".into())),
         ("calibration.seed", Integer(1)),
+        ("arm_id", String("".into())),
+        ("max_stamp_lead", Double(0.0)),
+        ("joint_timeout", Double(1.0)),
+        ("reference_timeout", Double(30.0)),
     ]
 }
 
@@ -221,6 +266,18 @@ impl NodeConfig {
             pairing_history: positive(params, "pairing.history")?,
             calibration_method,
             calibration_seed,
+            arm_id: string(params, "arm_id")?,
+            max_stamp_lead: match get(params, "max_stamp_lead").and_then(ParamValue::as_f64) {
+                Some(v) if v == 0.0 => f64::INFINITY,
+                Some(v) if v.is_finite() && v > 0.0 => v,
+                other => {
+                    return Err(Error::Invalid(format!(
+                        "parameter `max_stamp_lead`: expected 0 (off) or a positive number of seconds, got {other:?}"
+                    )))
+                }
+            },
+            joint_timeout: positive(params, "joint_timeout")?,
+            reference_timeout: positive(params, "reference_timeout")?,
         })
     }
 }

@@ -425,6 +425,18 @@ impl Pairer {
         }
     }
 
+    /// Forgets the joint history after the source's clock jumped back (a looping bag, a
+    /// restarted driver): references still waiting are settled as `no_joint_data`, so no
+    /// point is ever paired across the two timelines.
+    pub fn restart_timeline(&mut self) {
+        let pending: Vec<_> = self.pending.drain(..).collect();
+        for r in pending {
+            self.reject(r, Rejection::NoJointData, 0.0);
+        }
+        self.joints.clear();
+        self.dropped_before = None;
+    }
+
     /// Feeds a PointStamped message (stamp and frame from its header).
     pub fn push_point_stamped(&mut self, msg: &PointStamped) {
         self.push_reference(ReferenceSample::from_msg(msg));

@@ -56,6 +56,12 @@ impl Gatherer {
         self.last_joint = Some((stamp_ns, Instant::now()));
     }
 
+    /// The joints' clock went back: the joint history and waiting references are dropped.
+    pub fn restart_timeline(&mut self) {
+        self.pairer.restart_timeline();
+        self.last_joint = None;
+    }
+
     pub fn push_reference(&mut self, r: ReferenceSample) {
         self.pairer.push_reference(r);
     }

@@ -38,6 +38,10 @@ use std::sync::Arc;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 use wire::*;
 
+/// Appended to `~/calibrate`'s method (`lm+force`, or `+force` alone for the default
+/// method): apply even if the cross-validated RMS is worse than the calibration in use.
+pub const FORCE_SUFFIX: &str = "+force";
+
 /// Default node name.
 pub const NODE_NAME: &str = "armcmm";
 
@@ -72,6 +76,8 @@ type CalibrateServer = Server<Wire<CalibrateRequest>, Wire<CalibrateResponse>>;
 struct Job {
     id: RmwRequestId,
     apply: bool,
+    /// Apply even if the validation gate refuses (method suffix `+force`).
+    force: bool,
     method: Method,
     started: Instant,
     last_progress: String,
@@ -114,12 +120,18 @@ fn setup(raw: &[String]) -> anyhow::Result<Setup> {
         log::warn!("parameter `{u}` is not one of this node's; ignored");
     }
     let cfg = NodeConfig::from_params(&params)?;
-    let cal = CalibrationFile::read(&cfg.calibration_file).with_context(|| {
-        format!(
-            "cannot start without the calibration in use (parameter calibration_file = {})",
-            cfg.calibration_file.display()
-        )
-    })?;
+    let cal = CalibrationFile::read(&cfg.calibration_file)
+        .map_err(anyhow::Error::from)
+        .and_then(|cal| {
+            nodeconfig::check_arm_id(&cfg.arm_id, &cal, &cfg.calibration_file)?;
+            Ok(cal)
+        })
+        .with_context(|| {
+            format!(
+                "cannot start without the calibration in use (parameter calibration_file = {})",
+                cfg.calibration_file.display()
+            )
+        })?;
     let domain_id = rosargs::domain_id(std::env::var("ROS_DOMAIN_ID").ok().as_deref())?;
     Ok(Setup {
         ns,
@@ -143,6 +155,9 @@ struct Live {
     throttle: Throttle,
     publish_failures: u64,
     window_rejected_base: u64,
+    refs_window_rejected_base: u64,
+    /// Joint clock resets followed (see `armcmm::ingest::CLOCK_RESET_AFTER`).
+    clock_resets: u64,
     gather: Gatherer,
     /// `~/capture_point` requests waiting for their reference reading's verdict.
     pending_captures: Vec<(RmwRequestId, i64)>,
@@ -219,6 +234,25 @@ impl Live {
         self.rms_current.1
     }
 
+    /// The receive clock for the future-stamp check (None when the check is off).
+    fn stamp_clock(&self) -> Option<Time> {
+        self.cfg.max_stamp_lead.is_finite().then(now_time)
+    }
+
+    /// A sample that did not decode as the topic's type: counted and warned (throttled).
+    fn on_undecodable(&mut self, topic: &str, e: &dyn std::fmt::Debug) {
+        let r = Rejection {
+            reason: armcmm::ingest::Reject::Undecodable,
+            detail: format!("cannot decode the sample: {e:?}"),
+        };
+        if topic == "reference_point" {
+            self.refs_in.reject(r.reason);
+        } else {
+            self.joints_in.reject(r.reason);
+        }
+        self.warn_rejection(topic, &r);
+    }
+
     fn warn_rejection(&mut self, topic: &str, r: &Rejection) {
         let key = format!("{topic}:{}", r.reason.key());
         if let Some(held) = self.throttle.allow(&key, now_s()) {
@@ -237,8 +271,18 @@ impl Live {
         js: &JointState,
         topic: &str,
     ) -> Option<(Time, Point, armcmm::Joints)> {
-        let q = match self.matcher.extract(js) {
-            Ok(q) => q,
+        let resets = self.matcher.stamps.resets;
+        let q = match self
+            .matcher
+            .extract_at(js, self.stamp_clock(), self.cfg.max_stamp_lead)
+        {
+            Ok(q) => {
+                if self.matcher.stamps.resets != resets {
+                    self.clock_resets += 1;
+                    self.gather.restart_timeline();
+                }
+                q
+            }
             Err(r) => {
                 self.joints_in.reject(r.reason);
                 self.warn_rejection(topic, &r);
@@ -272,16 +316,33 @@ impl Live {
         let now = now_s();
         let (rate, lag) = self.joints_in.roll(now);
         let rejected_now = self.joints_in.rejected_total();
-        let (level, message) =
-            diagnostics::input_level(rate, rejected_now - self.window_rejected_base);
+        let (level, message) = diagnostics::input_status(
+            "joint states",
+            rate,
+            rejected_now - self.window_rejected_base,
+            self.joints_in.age(now),
+            self.cfg.joint_timeout,
+        );
         self.window_rejected_base = rejected_now;
+        let age_text = |a: Option<f64>| a.map(|a| format!("{a:.3}")).unwrap_or("n/a".into());
         let mut jv = self.joints_in.key_values("", rate, lag);
+        jv.push(kv("age_s", age_text(self.joints_in.age(now))));
+        jv.push(kv("clock_resets", self.clock_resets.to_string()));
         jv.push(kv("publish_failures", self.publish_failures.to_string()));
         let (rrate, rlag) = self.refs_in.roll(now);
-        let rv = self.refs_in.key_values("", rrate, rlag);
+        let refs_rejected = self.refs_in.rejected_total();
+        let (rlevel, rmessage) = diagnostics::input_status(
+            "reference points",
+            rrate,
+            refs_rejected - self.refs_window_rejected_base,
+            self.refs_in.age(now),
+            self.cfg.reference_timeout,
+        );
+        self.refs_window_rejected_base = refs_rejected;
+        let mut rv = self.refs_in.key_values("", rrate, rlag);
+        rv.push(kv("age_s", age_text(self.refs_in.age(now))));
         let rms = self.rms_current();
         let report = self.gather.report().clone();
-        let mut rv = rv;
         rv.push(kv("paired", report.paired.to_string()));
         rv.push(kv("pending", report.pending().to_string()));
         for (r, n) in armcmm::pairing::Rejection::ALL.iter().zip(report.rejected) {
@@ -325,9 +386,9 @@ impl Live {
             status: vec![
                 diagnostics::status(level, "armcmm: joint_states", message, hardware_id, jv),
                 diagnostics::status(
-                    diagnostics::level::OK,
+                    rlevel,
                     "armcmm: reference_point",
-                    format!("{} reference points accepted", self.refs_in.accepted),
+                    format!("{rmessage}; {} accepted", self.refs_in.accepted),
                     hardware_id,
                     rv,
                 ),
@@ -557,6 +618,8 @@ pub fn run(raw: Vec<String>) -> anyhow::Result<()> {
         refs_in: InputStats::default(),
         publish_failures: 0,
         window_rejected_base: 0,
+        refs_window_rejected_base: 0,
+        clock_resets: 0,
         gather,
         pending_captures: Vec::new(),
         job: None,
@@ -605,10 +668,10 @@ pub fn run(raw: Vec<String>) -> anyhow::Result<()> {
                             live.settle(&capture_srv);
                         }
                     }
-                    Err(e) => log::warn!("joint_states: cannot read a sample: {e:?}"),
+                    Err(e) => live.on_undecodable("joint_states", &e),
                 },
                 m = ref_stream.select_next_some() => match m {
-                    Ok((p, _info)) => match live.refcheck.check(&p) {
+                    Ok((p, _info)) => match live.refcheck.check_at(&p, live.stamp_clock(), live.cfg.max_stamp_lead) {
                         Ok((stamp, point)) => {
                             live.refs_in.accept(now_s(), stamp.as_secs_f64());
                             let r = ReferenceSample {
@@ -627,7 +690,7 @@ pub fn run(raw: Vec<String>) -> anyhow::Result<()> {
                             live.warn_rejection("reference_point", &r);
                         }
                     },
-                    Err(e) => log::warn!("reference_point: cannot read a sample: {e:?}"),
+                    Err(e) => live.on_undecodable("reference_point", &e),
                 },
                 req = capture_stream.select_next_some() => match req {
                     Ok((id, _)) => {
@@ -744,15 +807,29 @@ impl Live {
                 j.started.elapsed().as_secs_f64()
             ));
         }
-        let method_text = if req.method.trim().is_empty() {
+        let (requested, force) = match req.method.trim().strip_suffix(FORCE_SUFFIX) {
+            Some(m) => (m.trim(), true),
+            None => (req.method.trim(), false),
+        };
+        let method_text = if requested.is_empty() {
             self.cfg.calibration_method.clone()
         } else {
-            req.method.clone()
+            requested.to_string()
         };
         let method: Method = match method_text.parse() {
             Ok(m) => m,
-            Err(e) => return refuse(format!("{e}")),
+            Err(e) => {
+                return refuse(format!(
+                    "{e} (append `{FORCE_SUFFIX}` to apply without the validation gate)"
+                ))
+            }
         };
+        if self.gather.points.is_empty() {
+            return refuse(
+                "no control points gathered yet: nothing to calibrate on (reference points pair with still joint states)"
+                    .into(),
+            );
+        }
         let opts = Options {
             method,
             seed: self.cfg.calibration_seed,
@@ -772,6 +849,7 @@ impl Live {
         self.job = Some(Job {
             id,
             apply: req.apply,
+            force,
             method,
             started: Instant::now(),
             last_progress: String::new(),
@@ -782,6 +860,7 @@ impl Live {
     /// validates.
     fn finish_calibration(&mut self, done: calibration::Done) -> CalibrateResponse {
         let apply = self.job.as_ref().map(|j| j.apply).unwrap_or(false);
+        let force = self.job.as_ref().map(|j| j.force).unwrap_or(false);
         let report = match done.result {
             Ok(r) => r,
             Err(e) => {
@@ -828,7 +907,20 @@ impl Live {
             report.rms_validation * 1e6,
             rms_current * 1e6
         );
-        let verdict = livecal::validates(report.rms_validation, rms_current);
+        let verdict = match livecal::validates(report.rms_validation, rms_current) {
+            Err(why) if force && report.rms_after.is_finite() => {
+                log::warn!("~/calibrate: forced past the validation gate: {why}");
+                Ok(())
+            }
+            v => v,
+        };
+        let gate = livecal::validates(report.rms_validation, rms_current).err();
+        let previous = self.cal.clone();
+        let mut new_file = report.calibration_file(&done.start);
+        // The arm id travels with the calibration.
+        if let Some(id) = previous.metadata.get("arm_id") {
+            new_file.metadata.insert("arm_id".into(), id.clone());
+        }
         let (success, message, applied) = match (apply, verdict) {
             (false, Ok(())) => (
                 true,
@@ -842,10 +934,9 @@ impl Live {
             ),
             (true, Err(why)) => (false, format!("{summary}; NOT applied: {why}"), false),
             (true, Ok(())) => {
-                let new_file = report.calibration_file(&done.start);
                 match livecal::persist_with_backup(&self.cfg.calibration_file, &new_file) {
                     Ok(backup) => {
-                        self.cal = new_file;
+                        self.cal = new_file.clone();
                         self.rms_current = (u64::MAX, f64::NAN);
                         (
                             true,
@@ -871,6 +962,28 @@ impl Live {
             log::info!("~/calibrate: {message}");
         } else {
             log::warn!("~/calibrate: {message}");
+        }
+        let entry = livecal::HistoryEntry {
+            time_s: now_s(),
+            method: report.method.to_string(),
+            forced: force,
+            apply,
+            applied,
+            points_total: report.points_total,
+            points_used: report.points_used,
+            outliers: report.outliers.clone(),
+            outliers_excluded: report.outliers_excluded,
+            rms_in_use: rms_current,
+            rms_before: report.rms_before,
+            rms_after: report.rms_after,
+            rms_validation: report.rms_validation,
+            gate: gate.unwrap_or_else(|| "passed".into()),
+            message: message.clone(),
+            previous: previous.params.0.to_vec(),
+            new: new_file.params.0.to_vec(),
+        };
+        if let Err(e) = livecal::append_history(&self.cfg.calibration_file, &entry) {
+            log::error!("~/calibrate: cannot append to the calibration history: {e}");
         }
         self.last_result = Some(LastResult {
             summary: message.clone(),

@@ -16,6 +16,9 @@ order:
       `expect` probe positions came back
   {"op": "sleep", "s": 1.0}
   {"op": "diagnostics", "timeout": 5}                 the next /diagnostics message
+  {"op": "garbage", "topic": "joint_states", "type": "sensor_msgs::msg::dds_::JointState_",
+   "count": 5}                                        samples of that type name whose bytes
+      are not that type (one uint8), from a second participant
 The result JSON holds "positions" (every probe/position, in arrival order, floats as
 repr strings so no bit is lost), "tf", "nodes" (from ros_discovery_info), "calls" and
 "diagnostics".
@@ -382,6 +385,23 @@ class Peer:
             time.sleep(0.01)
         time.sleep(step.get("settle", 0.3))
 
+    def garbage(self, step):
+        @dataclass
+        class Garbage(IdlStruct, typename=step["type"]):
+            a: uint8
+
+        dp = DomainParticipant(self.sc["domain"])
+        w = DataWriter(dp, Topic(dp, "rt" + join(self.ns, step["topic"]), Garbage), qos_reliable())
+        if not self.wait_matched(w, 10):
+            raise SystemExit(f"garbage on {step['topic']}: no subscriber matched")
+        time.sleep(0.3)
+        for i in range(step.get("count", 1)):
+            w.write(Garbage(a=i % 256))
+            time.sleep(0.01)
+        time.sleep(0.5)
+        self.result.setdefault("garbage", 0)
+        self.result["garbage"] += step.get("count", 1)
+
     def wait_node(self, step):
         end = time.time() + step.get("timeout", 20)
         while time.time() < end:
@@ -428,6 +448,8 @@ class Peer:
                 time.sleep(step["s"])
             elif op == "diagnostics":
                 self.diagnostics(step)
+            elif op == "garbage":
+                self.garbage(step)
             else:
                 raise SystemExit(f"unknown step {op}")
         self.stop = True
