@@ -8,6 +8,7 @@
 pub mod bag;
 pub mod calfile;
 pub mod calib;
+pub mod cdr_fast;
 pub mod csv;
 pub mod diagnostics;
 pub mod error;

@@ -5,10 +5,13 @@
 use crate::bag::{BagReader, BagWriter, Qos, ScanReport, TopicCheck};
 use crate::error::Result;
 use crate::model;
-use crate::msgs::{Header, JointState, Point, PointStamped};
+use crate::msgs::{JointState, PointStamped};
 use crate::pairing::{joints_from_msg, JointRejection};
 use crate::params::Params;
 use nalgebra::Vector3;
+
+/// zstd level of replay output: 1, the fastest (the positions of a session are few MB).
+pub const REPLAY_ZSTD_LEVEL: u32 = 1;
 
 /// Default output topic.
 pub const PROBE_TOPIC: &str = "/probe/position";
@@ -51,30 +54,37 @@ pub fn replay(
         max: Vector3::repeat(f64::NEG_INFINITY),
         scan: ScanReport::default(),
     };
-    let mut out = PointStamped {
-        header: Header {
-            stamp: Default::default(),
-            frame_id: frame.to_string(),
-        },
-        point: Point::default(),
-    };
+    let mut buf = Vec::with_capacity(64);
     let mut scan = bag.scan(|m| {
-        let Some(js) = check.decode(bag, &m)? else {
+        if !check.accept(bag, &m)? {
             return Ok(());
-        };
-        let q = match joints_from_msg(&js) {
-            Ok(q) => q,
-            Err(r) => {
-                let i = JointRejection::ALL
-                    .iter()
-                    .position(|x| *x == r)
-                    .unwrap_or(0);
-                s.refused[i] += 1;
-                return Ok(());
+        }
+        // Fast path (allocation-free, little endian); serde for anything else, which also
+        // says what is wrong with a bad message.
+        let (stamp, q) = match crate::cdr_fast::joint_state_joints(m.data) {
+            Some(v) => {
+                check.count_decoded();
+                v
+            }
+            None => {
+                let Some(js) = check.decode_accepted(&m) else {
+                    return Ok(());
+                };
+                match joints_from_msg(&js) {
+                    Ok(q) => (js.header.stamp, q),
+                    Err(r) => {
+                        let i = JointRejection::ALL
+                            .iter()
+                            .position(|x| *x == r)
+                            .unwrap_or(0);
+                        s.refused[i] += 1;
+                        return Ok(());
+                    }
+                }
             }
         };
         let p = model::position(params, &q);
-        let t = js.header.stamp.to_nanos();
+        let t = stamp.to_nanos();
         s.positions += 1;
         s.stamp_span = Some(match s.stamp_span {
             None => (t, t),
@@ -83,14 +93,10 @@ pub fn replay(
         s.min = s.min.inf(&p);
         s.max = s.max.sup(&p);
         if let (Some((w, _)), Some(id)) = (output.as_mut(), topic) {
-            out.header.stamp = js.header.stamp;
-            out.point = Point {
-                x: p.x,
-                y: p.y,
-                z: p.z,
-            };
+            buf.clear();
+            crate::cdr_fast::encode_point_stamped(&mut buf, stamp, frame, [p.x, p.y, p.z]);
             let log = i64::try_from(m.log_time_ns).unwrap_or(i64::MAX);
-            w.write(id, log, &out)?;
+            w.write_cdr(id, log, log, &buf)?;
         }
         Ok(())
     })?;

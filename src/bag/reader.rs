@@ -190,15 +190,53 @@ impl BagReader {
         report: &mut ScanReport,
         f: &mut dyn FnMut(BagMessage<'_>) -> Result<()>,
     ) -> Result<()> {
-        let channels: HashMap<u16, ChannelInfo> = s
-            .channels
-            .iter()
-            .map(|(id, c)| (*id, channel_info(c)))
-            .collect();
+        // Channels by id, for constant-time lookup per message.
+        let max_id = s.channels.keys().copied().max().unwrap_or(0) as usize;
+        let mut channels: Vec<Option<ChannelInfo>> = vec![None; max_id + 1];
+        for (id, c) in &s.channels {
+            channels[*id as usize] = Some(channel_info(c));
+        }
         let mut chunks = s.chunk_indexes.clone();
         chunks.sort_by_key(|c| c.chunk_start_offset);
+        let mut buf: Vec<u8> = Vec::new();
         let mut held: Vec<mcap::Message<'_>> = Vec::new();
         for idx in &chunks {
+            let damaged = |e: &dyn std::fmt::Display| {
+                Damage(format!(
+                    "chunk at byte {} (log time {}..{} ns) is damaged ({e}); its messages are skipped",
+                    idx.chunk_start_offset, idx.message_start_time, idx.message_end_time
+                ))
+            };
+            // Fast path: decompress the chunk ourselves and walk its records in place.
+            match chunk_records(&self.bytes, idx, &mut buf) {
+                Ok(Some(records)) => {
+                    let mut msgs = Vec::new();
+                    if let Err(e) = message_records(records, &mut msgs) {
+                        report.damage.push(damaged(&e));
+                        continue;
+                    }
+                    for (h, data) in msgs {
+                        let Some(Some(ch)) = channels.get(h.channel_id as usize) else {
+                            continue;
+                        };
+                        report.messages += 1;
+                        f(BagMessage {
+                            channel: ch,
+                            sequence: h.sequence,
+                            log_time_ns: h.log_time,
+                            publish_time_ns: h.publish_time,
+                            data,
+                        })?;
+                    }
+                    continue;
+                }
+                Ok(None) => {}
+                Err(e) => {
+                    report.damage.push(damaged(&e));
+                    continue;
+                }
+            }
+            // Other compressions (lz4): the mcap crate's chunk reader.
             held.clear();
             let result = s.stream_chunk(&self.bytes, idx).and_then(|it| {
                 for m in it {
@@ -207,14 +245,11 @@ impl BagReader {
                 Ok(())
             });
             if let Err(e) = result {
-                report.damage.push(Damage(format!(
-                    "chunk at byte {} (log time {}..{} ns) is damaged ({e}); its messages are skipped",
-                    idx.chunk_start_offset, idx.message_start_time, idx.message_end_time
-                )));
+                report.damage.push(damaged(&e));
                 continue;
             }
             for m in &held {
-                let Some(ch) = channels.get(&m.channel.id) else {
+                let Some(Some(ch)) = channels.get(m.channel.id as usize) else {
                     continue;
                 };
                 report.messages += 1;
@@ -383,6 +418,115 @@ impl BagReader {
     }
 }
 
+/// A little-endian cursor over a record body.
+struct Le<'a>(&'a [u8]);
+
+impl<'a> Le<'a> {
+    fn take(&mut self, n: usize) -> std::result::Result<&'a [u8], String> {
+        if self.0.len() < n {
+            return Err(format!("record ends {} bytes early", n - self.0.len()));
+        }
+        let (a, b) = self.0.split_at(n);
+        self.0 = b;
+        Ok(a)
+    }
+    fn u16(&mut self) -> std::result::Result<u16, String> {
+        let b = self.take(2)?;
+        Ok(u16::from_le_bytes([b[0], b[1]]))
+    }
+    fn u32(&mut self) -> std::result::Result<u32, String> {
+        let b = self.take(4)?;
+        Ok(u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+    }
+    fn u64(&mut self) -> std::result::Result<u64, String> {
+        let b = self.take(8)?;
+        let mut a = [0u8; 8];
+        a.copy_from_slice(b);
+        Ok(u64::from_le_bytes(a))
+    }
+}
+
+const OP_CHUNK: u8 = 0x06;
+const OP_MESSAGE: u8 = 0x05;
+
+/// The decompressed records of the chunk `idx` points at (zstd or uncompressed; `None`
+/// for another compression), CRC-checked when the chunk has a CRC. Uses `buf` for the
+/// decompressed bytes.
+fn chunk_records<'a>(
+    file: &'a [u8],
+    idx: &mcap::records::ChunkIndex,
+    buf: &'a mut Vec<u8>,
+) -> std::result::Result<Option<&'a [u8]>, String> {
+    let start = usize::try_from(idx.chunk_start_offset).map_err(|e| e.to_string())?;
+    let len = usize::try_from(idx.chunk_length).map_err(|e| e.to_string())?;
+    let rec = start
+        .checked_add(len)
+        .and_then(|end| file.get(start..end))
+        .ok_or("the index points past the end of the file")?;
+    let mut r = Le(rec);
+    if r.take(1)?[0] != OP_CHUNK {
+        return Err("the index does not point at a chunk".into());
+    }
+    let body_len = r.u64()? as usize;
+    let mut r = Le(r.take(body_len)?);
+    let _start_time = r.u64()?;
+    let _end_time = r.u64()?;
+    let uncompressed_size = r.u64()? as usize;
+    let crc = r.u32()?;
+    let clen = r.u32()? as usize;
+    let compression = r.take(clen)?;
+    let records_len = r.u64()? as usize;
+    let compressed = r.take(records_len)?;
+    let records: &'a [u8] = match compression {
+        b"zstd" => {
+            buf.clear();
+            buf.reserve(uncompressed_size);
+            let n = zstd::bulk::Decompressor::new()
+                .and_then(|mut d| d.decompress_to_buffer(compressed, buf))
+                .map_err(|e| format!("zstd: {e}"))?;
+            if n != uncompressed_size {
+                return Err(format!(
+                    "decompressed to {n} bytes, the chunk says {uncompressed_size}"
+                ));
+            }
+            buf.as_slice()
+        }
+        b"" => compressed,
+        _ => return Ok(None),
+    };
+    if crc != 0 {
+        let got = crc32fast::hash(records);
+        if got != crc {
+            return Err(format!("CRC {got:08x}, the chunk says {crc:08x}"));
+        }
+    }
+    Ok(Some(records))
+}
+
+/// The message records of a chunk's records, in order.
+fn message_records<'a>(
+    records: &'a [u8],
+    out: &mut Vec<(mcap::records::MessageHeader, &'a [u8])>,
+) -> std::result::Result<(), String> {
+    let mut r = Le(records);
+    while !r.0.is_empty() {
+        let op = r.take(1)?[0];
+        let len = r.u64()? as usize;
+        let body = r.take(len)?;
+        if op == OP_MESSAGE {
+            let mut m = Le(body);
+            let header = mcap::records::MessageHeader {
+                channel_id: m.u16()?,
+                sequence: m.u32()?,
+                log_time: m.u64()?,
+                publish_time: m.u64()?,
+            };
+            out.push((header, m.0));
+        }
+    }
+    Ok(())
+}
+
 fn channel_info(c: &mcap::Channel<'_>) -> ChannelInfo {
     let (schema_name, schema_encoding, schema_data) = match &c.schema {
         Some(s) => (s.name.clone(), s.encoding.clone(), s.data.to_vec()),
@@ -442,26 +586,30 @@ impl<T: RosMessage> TopicCheck<T> {
         }
     }
 
-    /// `Ok(None)` for a message of another topic; `Ok(Some(msg))` decoded; `Err` if the
-    /// topic's channel does not carry `T`. A message that fails to decode is counted and
-    /// gives `Ok(None)`.
-    pub fn decode(&mut self, bag: &BagReader, m: &BagMessage<'_>) -> Result<Option<T>> {
+    /// `Ok(false)` for a message of another topic, `Ok(true)` for one of this topic whose
+    /// channel carries `T` (checked once per channel), `Err` if it does not.
+    pub fn accept(&mut self, bag: &BagReader, m: &BagMessage<'_>) -> Result<bool> {
         let ch = m.channel;
         if ch.topic != self.topic {
             if !self.seen_topics.contains_key(&ch.topic) {
                 self.seen_topics
                     .insert(ch.topic.clone(), ch.schema_name.clone());
             }
-            return Ok(None);
+            return Ok(false);
         }
         if !self.checked.contains(&ch.id) {
             check_channel::<T>(ch).map_err(|msg| bag_err(bag.path(), msg))?;
             self.checked.insert(ch.id);
         }
+        Ok(true)
+    }
+
+    /// Decodes an accepted message with serde, counting a failure.
+    pub fn decode_accepted(&mut self, m: &BagMessage<'_>) -> Option<T> {
         match decode_cdr::<T>(m.data) {
             Ok(v) => {
                 self.decoded += 1;
-                Ok(Some(v))
+                Some(v)
             }
             Err(e) => {
                 self.failed += 1;
@@ -471,9 +619,24 @@ impl<T: RosMessage> TopicCheck<T> {
                         m.sequence, m.log_time_ns
                     ));
                 }
-                Ok(None)
+                None
             }
         }
+    }
+
+    /// Counts an accepted message decoded by another decoder (a fast path).
+    pub fn count_decoded(&mut self) {
+        self.decoded += 1;
+    }
+
+    /// `Ok(None)` for a message of another topic; `Ok(Some(msg))` decoded; `Err` if the
+    /// topic's channel does not carry `T`. A message that fails to decode is counted and
+    /// gives `Ok(None)`.
+    pub fn decode(&mut self, bag: &BagReader, m: &BagMessage<'_>) -> Result<Option<T>> {
+        if !self.accept(bag, m)? {
+            return Ok(None);
+        }
+        Ok(self.decode_accepted(m))
     }
 
     /// After the scan: an error if the topic was never seen (naming the topics there

@@ -2,7 +2,7 @@
 //! with the same stamps into a new bag, or a summary.
 
 use armcmm::bag::{BagReader, BagWriteOptions, BagWriter};
-use armcmm::replay::{replay, PROBE_TOPIC};
+use armcmm::replay::{replay, PROBE_TOPIC, REPLAY_ZSTD_LEVEL};
 use armcmm::CalibrationFile;
 use std::path::PathBuf;
 
@@ -22,6 +22,9 @@ pub struct Args {
     /// PointStamped topic to write.
     #[arg(long, default_value = PROBE_TOPIC)]
     topic: String,
+    /// zstd level of the output bag (1: fastest; 0: the library default, 3).
+    #[arg(long, default_value_t = REPLAY_ZSTD_LEVEL)]
+    zstd_level: u32,
     /// Frame of the positions.
     #[arg(long, default_value = armcmm::sim::DEFAULT_FRAME)]
     frame: String,
@@ -33,7 +36,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let t0 = std::time::Instant::now();
     let (summary, written) = match &args.output {
         Some(path) => {
-            let mut w = BagWriter::create(path, &BagWriteOptions::default())?;
+            let mut w = BagWriter::create(
+                path,
+                &BagWriteOptions {
+                    compression_level: args.zstd_level,
+                    ..BagWriteOptions::default()
+                },
+            )?;
             let s = replay(
                 &bag,
                 &cal.params,
