@@ -193,9 +193,31 @@ fn gather_calibrate_apply_over_dds_cyclone_mapping() {
         "held-out error vs truth: nominal {err_nominal:e} m, calibrated {err_applied:e} m"
     );
 
-    // Recorded control points, for an offline redo.
+    // Recorded control points, for an offline redo: `armcmm calibrate` on the recording,
+    // from the previous calibration, with the node's seed, gives the node's result.
     let recorded = armcmm::livecal::load_points(&dir.join("cal.points.csv")).unwrap();
     assert_eq!(recorded.len(), paired);
+    let redo = dir.join("redo.yaml");
+    let out = common::armcmm()
+        .args(["calibrate", "--seed", "1", "--json", "--nominal"])
+        .arg(dir.join("cal.yaml.bak"))
+        .arg("--points")
+        .arg(dir.join("cal.points.csv"))
+        .arg("--output")
+        .arg(&redo)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let redone = CalibrationFile::read(&redo).unwrap();
+    let rel = held_out_error(&redone.params, &applied.params);
+    assert!(
+        rel < 1e-6,
+        "offline redo differs from the node's result by {rel:e} m"
+    );
 
     // Positions kept flowing during the calibration, and switched to the new calibration
     // when it was applied.
