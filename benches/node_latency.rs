@@ -115,6 +115,8 @@ struct RunResult {
     /// the calibration ran inside the window (s).
     cal_gap: Option<(f64, f64, String)>,
     gap_overall_ms: f64,
+    /// Gaps over 5 ms per minute: over the run, before the calibration, during it.
+    stalls: (f64, Option<f64>, Option<f64>),
 }
 
 fn peak_rss_kb(pid: u32) -> Option<u64> {
@@ -303,6 +305,15 @@ fn run(
             .fold(0.0, f64::max)
     };
     let gap_overall_ms = max_gap(i64::MIN, i64::MAX);
+    let stalls_per_min = |from: i64, to: i64| {
+        let n = arrivals
+            .windows(2)
+            .filter(|w| w[0] >= from && w[1] <= to && w[1] - w[0] > 5_000_000)
+            .count();
+        n as f64 * 60e9 / (to - from).max(1) as f64
+    };
+    let first_sent = *sent.first().unwrap_or(&0);
+    let last_sent = *sent.last().unwrap_or(&0);
     let end_of_sending = *sent.last().unwrap_or(&0);
     let cal_gap = cal_window.map(|(from, to)| {
         let to = to.unwrap_or(end_of_sending).min(end_of_sending);
@@ -316,6 +327,11 @@ fn run(
             },
         )
     });
+    let stalls = (
+        stalls_per_min(first_sent, last_sent),
+        cal_window.map(|(from, _)| stalls_per_min(first_sent, from)),
+        cal_window.map(|(from, to)| stalls_per_min(from, to.unwrap_or(last_sent).min(last_sent))),
+    );
     RunResult {
         name,
         sent: sent.len(),
@@ -323,6 +339,7 @@ fn run(
         rss_peak_kb: rss,
         cal_gap,
         gap_overall_ms,
+        stalls,
     }
 }
 
@@ -389,16 +406,16 @@ fn main() {
 
     println!("\nJointState -> PointStamped over loopback, 1 kHz, {seconds} s per run");
     println!(
-        "| | sent | lost | p50 (us) | p99 (us) | max (us) | largest gap (ms) | peak RSS (MB) |"
+        "| | sent | lost | p50 (us) | p99 (us) | max (us) | largest gap (ms) | gaps > 5 ms per min | peak RSS (MB) |"
     );
-    println!("|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|");
     let mut p = Vec::new();
     for r in [&base, &node] {
         let mut l = r.lat_us.clone();
         let (p50, p99, max) = (pct(&mut l, 0.5), pct(&mut l, 0.99), pct(&mut l, 1.0));
         p.push((p50, p99, max));
         println!(
-            "| {} | {} | {} | {:.0} | {:.0} | {:.0} | {:.2} | {} |",
+            "| {} | {} | {} | {:.0} | {:.0} | {:.0} | {:.2} | {:.1} | {} |",
             r.name,
             r.sent,
             r.sent - r.lat_us.len(),
@@ -406,13 +423,14 @@ fn main() {
             p99,
             max,
             r.gap_overall_ms,
+            r.stalls.0,
             r.rss_peak_kb
                 .map(|k| format!("{:.1}", k as f64 / 1024.0))
                 .unwrap_or_else(|| "?".into())
         );
     }
     println!(
-        "| ratio node/echo | | | {:.2} | {:.2} | {:.2} | | |",
+        "| ratio node/echo | | | {:.2} | {:.2} | {:.2} | | | |",
         p[1].0 / p[0].0,
         p[1].1 / p[0].1,
         p[1].2 / p[0].2
@@ -420,6 +438,12 @@ fn main() {
     if let Some((gap, dur, msg)) = &node.cal_gap {
         println!(
             "\nWhile ~/calibrate (paper GA, 100 points) ran for {dur:.1} s of the node run: largest gap between positions {gap:.2} ms ({msg})"
+        );
+        println!(
+            "gaps > 5 ms per minute: echo {:.1}; node before the calibration {:.1}, during it {:.1}",
+            base.stalls.0,
+            node.stalls.1.unwrap_or(f64::NAN),
+            node.stalls.2.unwrap_or(f64::NAN)
         );
     }
     let _ = std::fs::remove_dir_all(&dir);

@@ -68,6 +68,11 @@ fn joint_states_in_probe_positions_out_bit_exact() {
             continue;
         }
         writeln!(out, "{}", js_line(sec, nanosec, &names, &pos)).unwrap();
+        if i % 600 == 300 {
+            // Reference readings: in the base frame (accepted) or not (rejected).
+            let frame = if i % 1200 == 300 { "world" } else { "tool0" };
+            writeln!(out, "{}", ref_line(sec, nanosec, frame, [0.5, 0.1, 0.2])).unwrap();
+        }
         expected.push((sec, nanosec, model::position(&cal.params, &q)));
     }
     drop(out);
@@ -157,6 +162,13 @@ fn joint_states_in_probe_positions_out_bit_exact() {
             "{key}: {diag}"
         );
     }
+    let refs = &res["diagnostics"][0]["armcmm: reference_point"]["values"];
+    assert_eq!(refs["accepted"], "3", "{refs}");
+    assert_eq!(refs["rejected_wrong_frame"], "2", "{refs}");
+    assert!(
+        log.contains("reference_point: rejected (wrong_frame)"),
+        "{log}"
+    );
     assert!(log.contains("rejected"), "a throttled warning is logged");
     let warnings = log.matches("joint_states: rejected").count();
     let total_bad: u64 = bad.values().sum();
