@@ -414,3 +414,50 @@ fn on_few_noisy_points_the_prior_beats_plain_least_squares_on_fresh_poses() {
         plain / 8.0
     );
 }
+
+#[test]
+fn with_wide_ranges_the_multi_start_escapes_local_minima_that_trap_lm() {
+    // Wide search ranges (±5 cm, ±86°) and truths anywhere in them: LM from the nominal
+    // geometry stops in a local minimum on some arms; the default's multi-start over the
+    // same ranges finds the exact fit more often, and on arms where LM fails.
+    let mut nom = nominal();
+    for (i, r) in nom.search_range.iter_mut().enumerate() {
+        *r = if i < 16 { 0.05 } else { 1.5 };
+    }
+    let (mut lm_fails, mut default_fails, mut rescued) = (0, 0, 0);
+    for seed in 0..40u64 {
+        let t = truth(&nom, 1.0, seed);
+        let pts = points(&t, &poses(30, seed + 50), 0.0, 0);
+        let o = Options {
+            folds: 0,
+            keep_outliers: true,
+            ..Options::default()
+        };
+        let lm = run(
+            &nom,
+            &pts,
+            &Options {
+                method: Method::Lm,
+                ..o.clone()
+            },
+        );
+        let d = run(&nom, &pts, &o);
+        let (lm_ok, d_ok) = (lm.rms_after < 1e-9, d.rms_after < 1e-9);
+        lm_fails += usize::from(!lm_ok);
+        default_fails += usize::from(!d_ok);
+        rescued += usize::from(d_ok && !lm_ok);
+        if d_ok {
+            assert!(held_out(&d.params, &t) < 1e-9);
+        }
+    }
+    eprintln!("of 40 arms: LM fails {lm_fails}, default fails {default_fails}, rescued {rescued}");
+    assert!(
+        lm_fails >= 3,
+        "the test needs arms where LM fails ({lm_fails})"
+    );
+    assert!(
+        default_fails * 2 <= lm_fails,
+        "{default_fails} vs {lm_fails}"
+    );
+    assert!(rescued >= 2);
+}

@@ -3,11 +3,12 @@
 //!
 //! Starts: the nominal geometry, plus `starts − 1` points of a randomly shifted Halton
 //! sequence (Cranley–Patterson rotation seeded by `seed`) filling the box
-//! `nominal ± search_range`, each projected onto the identifiable subspace. Every start
-//! gets a short LM run (the model is smooth and mildly non-linear, so a few iterations
-//! tell the basins apart); the best is polished to convergence. This keeps the GA's
-//! robustness to a poor nominal (it searches the same ranges) with least squares'
-//! exactness and cost: tens of evaluations instead of millions.
+//! `nominal ± search_range`, each projected onto the identifiable subspace. The starts run
+//! in turn, each LM to convergence, until two of them agree on the best minimum found (or
+//! the starts run out): with realistic ranges the nominal and the first Halton start agree
+//! at once; with wide ranges, where LM from nominal can stop in a local minimum, the
+//! search goes on. This keeps the GA's robustness to a poor nominal (it searches the same
+//! ranges) with least squares' exactness and cost: tens of evaluations, not millions.
 
 use super::lsq::{self, Local, LocalResult, LocalSettings};
 use super::problem::Subspace;
@@ -18,8 +19,14 @@ use crate::params::{Params, N_PARAMS};
 use nalgebra::DVector;
 use rand::{Rng, SeedableRng};
 
-/// LM iterations per start before the best start is polished.
-const SCREEN_ITERATIONS: usize = 4;
+/// Starts that must converge to the same best minimum before the search stops.
+const AGREEING_STARTS: usize = 2;
+
+/// Whether two converged costs (Σ|e|², m²) are the same minimum: equal to 1e-6 relative,
+/// or both at rounding level (an exact fit).
+fn same_minimum(a: f64, b: f64) -> bool {
+    (a - b).abs() <= 1e-6 * a.max(b) || a.max(b) <= 1e-24
+}
 
 /// The first 24 primes: Halton bases, one per parameter.
 const PRIMES: [u64; N_PARAMS] = [
@@ -98,6 +105,7 @@ pub(crate) fn run(
     let mut history: Vec<HistoryPoint> = Vec::new();
     let mut best: Option<LocalResult> = None;
     let mut best_rms = f64::INFINITY;
+    let mut agreeing = 0;
     for start in starts(&sub.nominal, s.range, s.starts.max(1), s.seed) {
         let z0: DVector<f64> = sub.project(&start);
         let r = lsq::solve(
@@ -106,7 +114,7 @@ pub(crate) fn run(
             z0,
             LocalSettings {
                 method: Local::LevenbergMarquardt,
-                max_iterations: SCREEN_ITERATIONS.min(s.max_iterations),
+                max_iterations: s.max_iterations,
                 initial_damping: lsq::COLD,
                 ridge: 0.0,
                 stage: s.stage,
@@ -117,8 +125,21 @@ pub(crate) fn run(
         evals += r.evaluations;
         iterations += r.iterations;
         append(&mut history, &r.history, &mut best_rms);
-        if best.as_ref().map_or(true, |b| r.cost < b.cost) {
-            best = Some(r);
+        match &best {
+            Some(b) if same_minimum(r.cost, b.cost) => {
+                agreeing += 1;
+                if r.cost < b.cost {
+                    best = Some(r);
+                }
+            }
+            Some(b) if r.cost > b.cost => {}
+            _ => {
+                best = Some(r);
+                agreeing = 1;
+            }
+        }
+        if agreeing >= AGREEING_STARTS {
+            break;
         }
     }
     let best = best.ok_or_else(|| Error::Calibration("no starting point".into()))?;

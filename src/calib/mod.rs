@@ -110,8 +110,9 @@ pub struct Options {
     /// Least squares (`gn`, `lm`, the polish of `default`): the largest number of
     /// iterations.
     pub max_iterations: usize,
-    /// `default`: number of starting points (nominal plus quasi-random points in the
-    /// search ranges).
+    /// `default`: largest number of starting points (nominal plus quasi-random points in
+    /// the search ranges); the search stops earlier once two starts agree on the best
+    /// minimum.
     pub starts: usize,
     /// Relative tolerance on singular values (of the column-scaled Jacobian, relative to
     /// the largest) below which a direction counts as unidentifiable.
@@ -146,7 +147,7 @@ impl Default for Options {
             mutation_probability: 0.03,
             threshold: 2e-5,
             max_iterations: 100,
-            starts: 4,
+            starts: 8,
             rank_tolerance: 1e-8,
             keep_outliers: false,
             outlier_threshold: 4.5,
