@@ -297,3 +297,43 @@ fn an_unfinished_writer_leaves_the_target_untouched() {
     let leftovers: Vec<_> = std::fs::read_dir(&dir).unwrap().collect();
     assert_eq!(leftovers.len(), 1, "temporary file removed");
 }
+
+#[test]
+fn unstamped_messages_pair_on_their_log_times() {
+    let dir = common::temp_dir("unstamped");
+    let path = dir.join("u.mcap");
+    let mut w = BagWriter::create(&path, &BagWriteOptions::default()).unwrap();
+    let jt = w
+        .add_topic::<JointState>("/joint_states", &Qos::best_effort(10))
+        .unwrap();
+    let rt = w
+        .add_topic::<PointStamped>("/reference_point", &Qos::reliable(10))
+        .unwrap();
+    let t0 = 2_000_000_000i64;
+    for i in 0..200 {
+        let mut m = joint_state(0);
+        m.header.stamp = Default::default();
+        w.write(jt, t0 + i * 2_000_000, &m).unwrap();
+        if i == 100 {
+            let mut p = PointStamped::default();
+            p.header.frame_id = "base_link".into();
+            p.point.x = 0.25;
+            w.write(rt, t0 + i * 2_000_000 + 1_000_000, &p).unwrap();
+        }
+    }
+    w.finish().unwrap();
+    let (out, p) = paired(&path);
+    assert_eq!(p.report.paired, 1, "{}", p.report);
+    let Outcome::Paired(pp) = &out[0] else {
+        panic!("{out:?}")
+    };
+    assert_eq!(pp.stamp_ns, t0 + 201_000_000);
+    assert_eq!(pp.point.joints, [0.1; 6]);
+    assert!(
+        p.scan.damage[0]
+            .0
+            .contains("201 messages have a zero header stamp"),
+        "{:?}",
+        p.scan.damage
+    );
+}

@@ -38,7 +38,8 @@ pub struct BagPairing {
     pub scan: ScanReport,
 }
 
-/// Reads both topics of `bag` (stamps from the message headers) and pairs them.
+/// Reads both topics of `bag` and pairs them. Stamps are the messages' header stamps; a
+/// zero header stamp (an unstamped publisher) is replaced by the log time and reported.
 /// Errors if a topic is missing or carries another type.
 pub fn pair_bag(
     bag: &BagReader,
@@ -57,11 +58,22 @@ pub fn pair_bag(
     let mut joints = Vec::new();
     let mut refs = Vec::new();
     let mut refused = [0u64; 3];
+    let mut unstamped = 0u64;
     let mut scan = bag.scan(|m| {
+        // A publisher that leaves its header stamps at zero: the receive time stands in.
+        let log_ns = i64::try_from(m.log_time_ns).unwrap_or(i64::MAX);
+        let mut stamp_or_log = |t: i64| {
+            if t == 0 {
+                unstamped += 1;
+                log_ns
+            } else {
+                t
+            }
+        };
         if let Some(js) = jt.decode(bag, &m)? {
             match joints_from_msg(&js) {
                 Ok(q) => joints.push(JointSample {
-                    stamp_ns: js.header.stamp.to_nanos(),
+                    stamp_ns: stamp_or_log(js.header.stamp.to_nanos()),
                     joints: q,
                 }),
                 Err(r) => {
@@ -74,10 +86,17 @@ pub fn pair_bag(
             }
             rt.note(&m);
         } else if let Some(ps) = rt.decode(bag, &m)? {
-            refs.push(ReferenceSample::from_msg(&ps));
+            let mut r = ReferenceSample::from_msg(&ps);
+            r.stamp_ns = stamp_or_log(r.stamp_ns);
+            refs.push(r);
         }
         Ok(())
     })?;
+    if unstamped > 0 {
+        scan.damage.push(super::reader::Damage(format!(
+            "{unstamped} messages have a zero header stamp; their log (receive) time is used"
+        )));
+    }
     jt.finish(bag, &mut scan)?;
     rt.finish(bag, &mut scan)?;
     let (outcomes, mut report) = pair_all(cfg.clone(), joints, refs)?;
