@@ -266,3 +266,85 @@ fn a_bag_written_by_mcap_ros2_replays_through_armcmm() {
         assert_eq!(vec![p.reference.x, p.reference.y, p.reference.z], xyz);
     }
 }
+
+#[test]
+fn the_nodes_other_messages_decode_in_python() {
+    use armcmm::msgs::{
+        DiagnosticArray, DiagnosticStatus, Header, KeyValue, Quaternion, TFMessage, Time,
+        Transform, TransformStamped, Vector3,
+    };
+    let dir = common::temp_dir("interop-node-msgs");
+    let path = dir.join("n.mcap");
+    let mut w = armcmm::bag::BagWriter::create(&path, &Default::default()).unwrap();
+    let q = armcmm::bag::Qos::reliable(10);
+    let tf_t = w.add_topic::<TFMessage>("/tf", &q).unwrap();
+    let d_t = w.add_topic::<DiagnosticArray>("/diagnostics", &q).unwrap();
+    let header = |i: i32| Header {
+        stamp: Time {
+            sec: 100 + i,
+            nanosec: 7,
+        },
+        frame_id: "base_link".into(),
+    };
+    let tf = |i: i32| TFMessage {
+        transforms: vec![TransformStamped {
+            header: header(i),
+            child_frame_id: "probe".into(),
+            transform: Transform {
+                translation: Vector3 {
+                    x: 0.1 * i as f64,
+                    y: -0.5,
+                    z: 1.25,
+                },
+                rotation: Quaternion {
+                    x: 0.0,
+                    y: 0.6,
+                    z: 0.0,
+                    w: 0.8,
+                },
+            },
+        }],
+    };
+    let diag = |i: i32| DiagnosticArray {
+        header: header(i),
+        status: vec![DiagnosticStatus {
+            level: (i % 4) as u8,
+            name: "armcmm: calibration".into(),
+            message: "ok".into(),
+            hardware_id: "sim-arm-1".into(),
+            values: vec![KeyValue {
+                key: "rms_m".into(),
+                value: format!("{}", 1e-5 * i as f64),
+            }],
+        }],
+    };
+    for i in 0..10 {
+        w.write(tf_t, 1_000 + i as i64, &tf(i)).unwrap();
+        w.write(d_t, 1_000 + i as i64, &diag(i)).unwrap();
+    }
+    w.finish().unwrap();
+    let got = python_dump(&path, &dir);
+    assert_eq!(got.len(), 20);
+    for (k, g) in got.iter().enumerate() {
+        let i = (k / 2) as i32;
+        match g.0.as_str() {
+            "/tf" => {
+                assert_eq!(g.1, "tf2_msgs/msg/TFMessage");
+                assert_eq!(
+                    serde_json::from_value::<TFMessage>(g.4.clone()).unwrap(),
+                    tf(i)
+                );
+            }
+            "/diagnostics" => {
+                assert_eq!(g.1, "diagnostic_msgs/msg/DiagnosticArray");
+                assert_eq!(
+                    serde_json::from_value::<DiagnosticArray>(g.4.clone()).unwrap(),
+                    diag(i),
+                    "{}",
+                    g.4
+                );
+            }
+            t => panic!("{t}"),
+        }
+    }
+}
