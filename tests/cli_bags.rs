@@ -187,3 +187,61 @@ fn simulate_writes_the_truth_beside_the_bag_and_replay_summarises() {
     );
     assert!(!s.contains("output:"));
 }
+
+/// Every message (topic, times, payload) of a bag.
+fn messages(path: &std::path::Path) -> Vec<(String, u64, u64, Vec<u8>)> {
+    let mut v = Vec::new();
+    armcmm::bag::BagReader::open(path)
+        .unwrap()
+        .scan(|m| {
+            v.push((
+                m.channel.topic.clone(),
+                m.log_time_ns,
+                m.publish_time_ns,
+                m.data.to_vec(),
+            ));
+            Ok(())
+        })
+        .unwrap();
+    v
+}
+
+#[test]
+fn the_commands_in_bags_readme_remake_the_shipped_bags() {
+    let readme = std::fs::read_to_string(bags().join("README.md")).unwrap();
+    let dir = common::temp_dir("cli-remake");
+    let mut made = 0;
+    // Each command: `target/release/armcmm simulate ... --output bags/X.mcap`, possibly
+    // continued over lines with `\`.
+    let text = readme.replace("\\\n", " ");
+    for line in text
+        .lines()
+        .filter(|l| l.trim_start().starts_with("target/release/armcmm simulate"))
+    {
+        let args: Vec<&str> = line.split_whitespace().skip(1).collect();
+        let out_pos = args.iter().position(|a| *a == "--output").unwrap() + 1;
+        let name = std::path::Path::new(args[out_pos])
+            .file_name()
+            .unwrap()
+            .to_owned();
+        let mut cmd = common::armcmm();
+        cmd.current_dir(common::repo());
+        for (i, a) in args.iter().enumerate() {
+            if i == out_pos {
+                cmd.arg(dir.join(&name));
+            } else {
+                cmd.arg(a);
+            }
+        }
+        run_ok(&mut cmd);
+        let shipped = bags().join(&name);
+        assert_eq!(messages(&dir.join(&name)), messages(&shipped), "{name:?}");
+        let t =
+            |p: std::path::PathBuf| CalibrationFile::read(p.with_extension("truth.yaml")).unwrap();
+        let (a, b) = (t(dir.join(&name)), t(shipped));
+        assert_eq!(a.params, b.params);
+        assert_eq!(a.metadata["session"], b.metadata["session"]);
+        made += 1;
+    }
+    assert_eq!(made, 2, "bags/README.md should give both commands");
+}
