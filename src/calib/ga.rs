@@ -3,15 +3,19 @@
 //! - One chromosome is the whole 24-parameter vector, one real gene per parameter, within
 //!   `nominal ± search_range`.
 //! - Objective E = sqrt((1/m) Σ|P_A − P|²), fitness F = 1/E.
-//! - 1) n random individuals in the ranges; 2) sort by fitness; 3) roulette selection of n
-//!   individuals with probability F(i)/ΣF, paired in selection order; with probability
-//!   Pc a pair crosses over from a random gene position to the end, each gene
-//!   X' = rX + (1−r)Y, Y' = (1−r)X + rY, with a fresh uniform r ∈ [0, 1) per gene (the
-//!   paper: "crossover is done with each parameter's float as the unit");
-//!   4) each gene of the n children mutates with probability Pm to a uniform random value
-//!   in its range; 5) the better half of the children plus the better half of the
-//!   previous population form the next one; 6) stop when the best E is below ε or after
-//!   T_max generations.
+//!
+//! Steps:
+//! 1. n random individuals in the ranges;
+//! 2. sort by fitness;
+//! 3. roulette selection of n individuals with probability F(i)/ΣF, paired in selection
+//!    order; with probability Pc a pair crosses over from a random gene position to the
+//!    end, each gene X' = rX + (1−r)Y, Y' = (1−r)X + rY, with a fresh uniform r ∈ [0, 1)
+//!    per gene (the paper: "crossover is done with each parameter's float as the unit");
+//! 4. each gene of the n children mutates with probability Pm to a uniform random value in
+//!    its range;
+//! 5. the better half of the children plus the better half of the previous population
+//!    form the next one;
+//! 6. stop when the best E is below ε or after T_max generations.
 //!
 //! Randomness: `rand`'s `StdRng::seed_from_u64(seed)` (ChaCha12; the version is pinned by
 //! Cargo.lock), consumed in a fixed order, so equal seeds give identical runs.
