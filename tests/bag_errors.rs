@@ -337,3 +337,48 @@ fn unstamped_messages_pair_on_their_log_times() {
         p.scan.damage
     );
 }
+
+#[test]
+fn random_damage_never_panics() {
+    use rand::{Rng, SeedableRng};
+    let dir = common::temp_dir("fuzz");
+    let path = dir.join("small.mcap");
+    let out = common::armcmm()
+        .args(["simulate", "--poses", "3", "--nominal"])
+        .arg(common::nominal_path())
+        .arg("--output")
+        .arg(&path)
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let good = std::fs::read(&path).unwrap();
+    let mut rng = rand::rngs::StdRng::seed_from_u64(3);
+    let cfg = PairingConfig::default();
+    for case in 0..400 {
+        let mut b = good.clone();
+        match case % 4 {
+            0 => b.truncate(rng.gen_range(0..good.len())),
+            1 => {
+                for _ in 0..rng.gen_range(1..8) {
+                    let i = rng.gen_range(0..b.len());
+                    b[i] ^= 1 << rng.gen_range(0..8);
+                }
+            }
+            2 => {
+                let i = rng.gen_range(0..b.len() - 16);
+                for x in &mut b[i..i + 16] {
+                    *x = rng.gen();
+                }
+            }
+            _ => {
+                // Damage near the end: summary and footer.
+                let i = rng.gen_range(b.len().saturating_sub(2000)..b.len());
+                b[i] = rng.gen();
+            }
+        }
+        if let Ok(r) = BagReader::from_bytes(format!("case{case}.mcap"), b) {
+            let _ = pair_bag(&r, &PairingTopics::default(), &cfg);
+            let _ = r.channels();
+        }
+    }
+}

@@ -477,6 +477,17 @@ fn chunk_records<'a>(
     let compression = r.take(clen)?;
     let records_len = r.u64()? as usize;
     let compressed = r.take(records_len)?;
+    if uncompressed_size as u64 != idx.uncompressed_size {
+        return Err(format!(
+            "the chunk says {uncompressed_size} uncompressed bytes, the index {}",
+            idx.uncompressed_size
+        ));
+    }
+    // A corrupted size must not make us allocate without bound.
+    const MAX_CHUNK: usize = 1 << 30;
+    if uncompressed_size > MAX_CHUNK {
+        return Err(format!("implausible uncompressed size {uncompressed_size}"));
+    }
     let records: &'a [u8] = match compression {
         b"zstd" => {
             buf.clear();
