@@ -188,6 +188,16 @@ fn named_values(
     Ok(out)
 }
 
+/// Test hook: `ARMCMM_TEST_SLOW_WRITE_MS` = pause (ms) after every 256 bytes written by
+/// [`write_atomic`], so a test can kill the process in the middle of a write.
+fn slow_write_delay() -> Option<std::time::Duration> {
+    std::env::var("ARMCMM_TEST_SLOW_WRITE_MS")
+        .ok()
+        .and_then(|v| v.parse::<u64>().ok())
+        .filter(|ms| *ms > 0)
+        .map(std::time::Duration::from_millis)
+}
+
 /// Writes `bytes` to `path` atomically: a temporary file beside it, fsync, rename, fsync
 /// of the directory.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
@@ -204,7 +214,17 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     let tmp = dir.join(tmp_name);
     let result = (|| -> std::io::Result<()> {
         let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
+        match slow_write_delay() {
+            // Fault-injection hook for the crash tests: write in chunks, pausing between.
+            Some(pause) => {
+                for chunk in bytes.chunks(256) {
+                    f.write_all(chunk)?;
+                    f.flush()?;
+                    std::thread::sleep(pause);
+                }
+            }
+            None => f.write_all(bytes)?,
+        }
         f.sync_all()?;
         drop(f);
         std::fs::rename(&tmp, path)?;

@@ -316,3 +316,64 @@ fn bad_input_catalogue_rejected_counted_node_alive() {
     assert!(log.contains("clock reset"), "the loop is logged");
     assert!(log.contains("undecodable"), "{log}");
 }
+
+/// A calibration file truncated, with a wrong value, or for another arm: the node refuses
+/// to start and says which file, which field and why (before any DDS participant exists).
+#[test]
+fn bad_calibration_files_refused_at_start() {
+    let dir = common::temp_dir("node-reliability-cal");
+    let nominal = std::fs::read_to_string(common::nominal_path()).unwrap();
+    let start = |name: &str, text: &str, extra: &[&str]| -> String {
+        let p = dir.join(name);
+        std::fs::write(&p, text).unwrap();
+        let out = common::armcmm()
+            .arg("node")
+            .arg("--ros-args")
+            .arg("-p")
+            .arg(format!("calibration_file:={}", p.display()))
+            .args(extra)
+            .env("ROS_DOMAIN_ID", "74")
+            .output()
+            .unwrap();
+        assert!(!out.status.success(), "{name}: started");
+        let err = String::from_utf8_lossy(&out.stderr).to_string();
+        assert!(err.contains(name), "{name}: the file is named: {err}");
+        assert!(!err.contains("panicked"), "{err}");
+        err
+    };
+    // Truncated at every tenth byte: always a clear error, never a panic.
+    let bytes = nominal.as_bytes();
+    let mut cut = 0;
+    while cut < bytes.len() - 1 {
+        let text = String::from_utf8_lossy(&bytes[..cut]).to_string();
+        let err = start("truncated.yaml", &text, &[]);
+        assert!(
+            err.contains("missing parameter")
+                || err.contains("not valid YAML")
+                || err.contains("parameters")
+                || err.contains("mapping"),
+            "cut at {cut}: {err}"
+        );
+        cut += 10;
+    }
+    // A wrong value: not a number, not finite, negative search range.
+    let line = nominal
+        .lines()
+        .find(|l| l.trim_start().starts_with("d1:"))
+        .unwrap()
+        .to_string();
+    let err = start("wrong.yaml", &nominal.replace(&line, "  d1: twelve"), &[]);
+    assert!(err.contains("`d1` is not a number"), "{err}");
+    let err = start("inf.yaml", &nominal.replace(&line, "  d1: .inf"), &[]);
+    assert!(err.contains("`d1` is not finite"), "{err}");
+    // Arm id: the parameter must match the file's `arm_id`.
+    assert!(nominal.contains("arm_id: sim-arm-1\n"));
+    let err = start("other-arm.yaml", &nominal, &["-p", "arm_id:=cmm-0007"]);
+    assert!(
+        err.contains("arm_id is `sim-arm-1`") && err.contains("cmm-0007"),
+        "{err}"
+    );
+    let no_id = nominal.replace("arm_id: sim-arm-1\n", "");
+    let err = start("no-id.yaml", &no_id, &["-p", "arm_id:=cmm-0007"]);
+    assert!(err.contains("no arm_id in the file"), "{err}");
+}

@@ -42,6 +42,30 @@ pub fn start_node(dir: &Path, domain: u16, ros_args: &[&str]) -> NodeProc {
     }
 }
 
+/// As [`start_node`], with extra environment variables (fault-injection hooks).
+pub fn start_node_env(
+    dir: &Path,
+    domain: u16,
+    ros_args: &[&str],
+    env: &[(&str, &str)],
+) -> NodeProc {
+    let log = dir.join("node.log");
+    let f = std::fs::File::create(&log).expect("create node log");
+    let mut cmd = common::armcmm();
+    cmd.arg("node")
+        .arg("--ros-args")
+        .args(ros_args)
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .env_remove("RUST_LOG")
+        .envs(env.iter().copied())
+        .stdout(Stdio::null())
+        .stderr(f);
+    NodeProc {
+        child: cmd.spawn().expect("spawn armcmm node"),
+        log,
+    }
+}
+
 impl NodeProc {
     /// Sends SIGINT and returns how long the node took to exit, and its success.
     pub fn interrupt(mut self) -> (Duration, bool, String) {
