@@ -5,6 +5,7 @@ mod node;
 
 fn main() -> std::process::ExitCode {
     init_logging();
+    quiet_guarded_panics();
     match cli::run() {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
@@ -35,4 +36,18 @@ fn init_logging() {
             log::set_max_level(log::LevelFilter::Info);
         }
     }
+}
+
+/// Panics that the bag reader turns into errors (a known mcap-crate bug on malformed
+/// records) are logged at debug level instead of printed; every other panic is reported as
+/// usual.
+fn quiet_guarded_panics() {
+    let default = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        if armcmm::bag::inside_mcap_guard() {
+            log::debug!("mcap parser panic (reported as an error): {info}");
+        } else {
+            default(info);
+        }
+    }));
 }

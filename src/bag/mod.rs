@@ -14,7 +14,8 @@ mod writer;
 
 pub use points::{pair_bag, BagPairing, PairingTopics};
 pub use reader::{
-    check_channel, BagMessage, BagReader, ChannelInfo, Damage, ScanReport, TopicCheck,
+    check_channel, inside_mcap_guard, BagMessage, BagReader, ChannelInfo, Damage, ScanReport,
+    TopicCheck,
 };
 pub use schema::{root_fields, type_hash};
 pub use writer::{BagWriteOptions, BagWriter, Qos, TopicId};

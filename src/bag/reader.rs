@@ -79,6 +79,38 @@ pub struct BagReader {
     profile: String,
 }
 
+thread_local! {
+    static MCAP_GUARD_DEPTH: std::cell::Cell<u32> = const { std::cell::Cell::new(0) };
+}
+
+/// Whether this thread is inside the mcap parser guard (for panic hooks: a panic here is
+/// turned into an error by [`BagReader`], so a hook may stay quiet about it).
+pub fn inside_mcap_guard() -> bool {
+    MCAP_GUARD_DEPTH.with(|d| d.get() > 0)
+}
+
+/// Runs `f`, turning a panic inside the mcap crate into an error naming the bag.
+///
+/// mcap 0.26 panics on some malformed records instead of returning an error (found by the
+/// `mcap_bag` fuzz target: an attachment record shorter than its own header indexes out of
+/// bounds in `mcap::read::parse_record`). A bag from outside must never crash us.
+fn guard_mcap<T>(path: &Path, what: &str, f: impl FnOnce() -> Result<T>) -> Result<T> {
+    MCAP_GUARD_DEPTH.with(|d| d.set(d.get() + 1));
+    let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(f));
+    MCAP_GUARD_DEPTH.with(|d| d.set(d.get() - 1));
+    r.unwrap_or_else(|p| {
+        let why = p
+            .downcast_ref::<String>()
+            .map(String::as_str)
+            .or_else(|| p.downcast_ref::<&str>().copied())
+            .unwrap_or("no message");
+        Err(bag_err(
+            path,
+            format!("malformed MCAP data: the mcap parser failed while {what} ({why})"),
+        ))
+    })
+}
+
 fn bag_err(path: &Path, message: String) -> Error {
     Error::Bag {
         path: path.to_path_buf(),
@@ -97,6 +129,13 @@ impl BagReader {
     /// A reader over bytes already in memory; `path` only names them in errors.
     pub fn from_bytes(path: impl AsRef<Path>, bytes: Vec<u8>) -> Result<Self> {
         let path = path.as_ref().to_path_buf();
+        let guard_path = path.clone();
+        guard_mcap(&guard_path, "reading the header", move || {
+            Self::from_bytes_unguarded(path, bytes)
+        })
+    }
+
+    fn from_bytes_unguarded(path: PathBuf, bytes: Vec<u8>) -> Result<Self> {
         if !bytes.starts_with(mcap::MAGIC) {
             return Err(bag_err(
                 &path,
@@ -144,7 +183,14 @@ impl BagReader {
 
     /// Calls `f` on every intact message in file order; an error from `f` ends the scan
     /// and is returned. Damage is reported in the result (and logged), not an error.
-    pub fn scan(&self, mut f: impl FnMut(BagMessage<'_>) -> Result<()>) -> Result<ScanReport> {
+    pub fn scan(&self, f: impl FnMut(BagMessage<'_>) -> Result<()>) -> Result<ScanReport> {
+        guard_mcap(&self.path, "reading records", || self.scan_unguarded(f))
+    }
+
+    fn scan_unguarded(
+        &self,
+        mut f: impl FnMut(BagMessage<'_>) -> Result<()>,
+    ) -> Result<ScanReport> {
         let mut report = ScanReport::default();
         let summary = match mcap::Summary::read(&self.bytes) {
             Ok(s) => s,
