@@ -236,3 +236,35 @@ fn startup_errors_are_clear() {
     assert!(!ok);
     assert!(err.contains("joint_names"), "{err}");
 }
+
+#[test]
+fn log_level_and_sigterm() {
+    let dir = common::temp_dir("node-loglevel");
+    let nominal = common::nominal_path();
+    let cal = format!("calibration_file:={}", nominal.display());
+    // Default level: the startup line is logged at info.
+    let node = start_node(&dir, 67, &["-p", &cal]);
+    std::thread::sleep(std::time::Duration::from_millis(800));
+    let (elapsed, ok, log) = node.interrupt();
+    assert!(ok && elapsed.as_secs_f64() < 1.0, "{elapsed:?} {log}");
+    assert!(log.contains("INFO  armcmm::node"), "{log}");
+    // --log-level warn silences it; SIGTERM is a clean exit too.
+    let mut node = start_node(&dir, 67, &["-p", &cal, "--log-level", "warn"]);
+    std::thread::sleep(std::time::Duration::from_millis(800));
+    let pid = node.child.id().to_string();
+    std::process::Command::new("kill")
+        .args(["-TERM", &pid])
+        .status()
+        .unwrap();
+    let t0 = std::time::Instant::now();
+    let status = loop {
+        if let Some(s) = node.child.try_wait().unwrap() {
+            break s;
+        }
+        assert!(t0.elapsed().as_secs_f64() < 2.0, "no exit on SIGTERM");
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    };
+    assert!(status.success());
+    let log = node.log_text();
+    assert!(!log.contains("INFO  armcmm::node"), "{log}");
+}

@@ -201,7 +201,11 @@ impl Live {
             } else {
                 let key = format!("pairing:{text}");
                 if let Some(held) = self.throttle.allow(&key, now_s()) {
-                    log::warn!("{text} ({held} more like it since the last warning)");
+                    if held > 0 {
+                        log::warn!("{text} ({held} more like it since the last warning)");
+                    } else {
+                        log::warn!("{text}");
+                    }
                 }
             }
         }
