@@ -85,6 +85,28 @@ pub fn append_history(path: &Path, entry: &HistoryEntry) -> Result<()> {
     f.sync_data().map_err(|e| Error::io(&h, e))
 }
 
+/// The cross-validated RMS (m) that validated `params` when they were applied: the last
+/// applied entry of `<path>.history.jsonl` whose new parameters are `params`. None if there
+/// is no history, no such entry, or it has no finite value. Unreadable lines are skipped
+/// (a kill can cut the last one short).
+pub fn applied_validation(path: &Path, params: &crate::Params) -> Option<f64> {
+    let text = std::fs::read_to_string(history_path(path)).ok()?;
+    text.lines()
+        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+        .filter(|v| v["applied"] == true)
+        .filter(|v| {
+            v["new"].as_array().is_some_and(|a| {
+                a.len() == params.0.len()
+                    && a.iter()
+                        .zip(params.0.iter())
+                        .all(|(x, p)| x.as_f64() == Some(*p))
+            })
+        })
+        .last()
+        .and_then(|v| v["rms_validation"].as_f64())
+        .filter(|r| r.is_finite())
+}
+
 /// The backup path of `path`: `<path>.bak`.
 pub fn backup_path(path: &Path) -> PathBuf {
     let mut s = path.as_os_str().to_owned();
@@ -174,6 +196,49 @@ mod tests {
         assert!(validates(2e-5, 2e-5).is_ok());
         assert!(validates(3e-5, 2e-5).unwrap_err().contains("worse"));
         assert!(validates(f64::NAN, 2e-5).is_err());
+    }
+
+    #[test]
+    fn history_appends_and_finds_the_validation_of_the_file_in_use() {
+        let d = tmp("history");
+        let p = d.join("cal.yaml");
+        let a = Params([0.1; 24]);
+        assert_eq!(applied_validation(&p, &a), None);
+        let mut e = HistoryEntry {
+            time_s: 1.0,
+            method: "lm".into(),
+            forced: false,
+            apply: true,
+            applied: true,
+            points_total: 10,
+            points_used: 9,
+            outliers: vec![3],
+            outliers_excluded: true,
+            rms_in_use: 1e-3,
+            rms_before: 1e-3,
+            rms_after: 1e-5,
+            rms_validation: 2e-5,
+            gate: "passed".into(),
+            message: "m".into(),
+            previous: vec![0.0; 24],
+            new: a.0.to_vec(),
+        };
+        append_history(&p, &e).unwrap();
+        e.applied = false;
+        e.rms_validation = 9e-5;
+        append_history(&p, &e).unwrap();
+        // A torn last line is skipped.
+        let mut f = std::fs::OpenOptions::new()
+            .append(true)
+            .open(history_path(&p))
+            .unwrap();
+        std::io::Write::write_all(&mut f, b"{\"time_s\": 3, \"meth").unwrap();
+        assert_eq!(applied_validation(&p, &a), Some(2e-5));
+        assert_eq!(applied_validation(&p, &Params([0.2; 24])), None);
+        let text = std::fs::read_to_string(history_path(&p)).unwrap();
+        assert_eq!(text.lines().count(), 3);
+        let first: HistoryEntry = serde_json::from_str(text.lines().next().unwrap()).unwrap();
+        assert_eq!(first.outliers, vec![3]);
     }
 
     #[test]

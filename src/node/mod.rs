@@ -165,6 +165,10 @@ struct Live {
     last_result: Option<LastResult>,
     /// RMS of the calibration in use over the control points (m), and for which points.
     rms_current: (u64, f64),
+    /// The cross-validated RMS (m) that validated the calibration in use when it was
+    /// applied (from the history): the gate's baseline is never below it, so a refit is
+    /// judged held-out against held-out, not against the in-sample fit of the same points.
+    validated_rms: Option<f64>,
 }
 
 fn trigger_reply(server: &TriggerServer, id: RmwRequestId, success: bool, message: String) {
@@ -629,6 +633,7 @@ pub fn run(raw: Vec<String>) -> anyhow::Result<()> {
         job: None,
         last_result: None,
         rms_current: (u64::MAX, f64::NAN),
+        validated_rms: livecal::applied_validation(&cfg.calibration_file, &cal.params),
         cfg,
         cal,
     };
@@ -911,14 +916,18 @@ impl Live {
             report.rms_validation * 1e6,
             rms_current * 1e6
         );
-        let verdict = match livecal::validates(report.rms_validation, rms_current) {
+        let baseline = match self.validated_rms {
+            Some(v) if v.is_finite() => rms_current.max(v),
+            _ => rms_current,
+        };
+        let verdict = match livecal::validates(report.rms_validation, baseline) {
             Err(why) if force && report.rms_after.is_finite() => {
                 log::warn!("~/calibrate: forced past the validation gate: {why}");
                 Ok(())
             }
             v => v,
         };
-        let gate = livecal::validates(report.rms_validation, rms_current).err();
+        let gate = livecal::validates(report.rms_validation, baseline).err();
         let previous = self.cal.clone();
         let mut new_file = report.calibration_file(&done.start);
         // The arm id travels with the calibration.
@@ -941,6 +950,7 @@ impl Live {
                 match livecal::persist_with_backup(&self.cfg.calibration_file, &new_file) {
                     Ok(backup) => {
                         self.cal = new_file.clone();
+                        self.validated_rms = Some(report.rms_validation);
                         self.rms_current = (u64::MAX, f64::NAN);
                         (
                             true,
