@@ -156,8 +156,8 @@ fn spoofed_points_rejected_gate_force_and_history() {
     assert_eq!(e[1]["forced"], false);
     assert_eq!(e[2]["forced"], true);
     assert_eq!(e[2]["applied"], true);
-    // Refused unforced means the gate said why; the forced one was applied regardless.
-    if e[1]["applied"] == false {
-        assert!(e[1]["gate"].as_str().unwrap().contains("worse"), "{}", e[1]);
-    }
+    // The refit without the spoofed points is judged held-out against the held-out RMS
+    // that validated the calibration in use (from the history), and passes.
+    assert_eq!(e[1]["applied"], true, "{}", e[1]);
+    assert_eq!(e[1]["gate"], "passed", "{}", e[1]);
 }
