@@ -1,4 +1,4 @@
-//! The short CI version of the load/soak run (`examples/node_soak.rs`): 20 s of joint
+//! The short CI version of the load/soak run (`benches/node_soak.rs`): 20 s of joint
 //! states at 1 kHz with a 10 kHz burst every 5 s into the node: no 1 kHz message lost,
 //! nothing non-finite, the node's RSS bounded. The 10-minute run is the same program with
 //! `--duration 600` (figures in the README's Reliability section).
@@ -9,7 +9,7 @@ use node_support::common;
 
 #[test]
 fn soak_short_no_loss_at_1khz_bounded_memory() {
-    let exe = common::repo().join("target/release/examples/node_soak");
+    let exe = common::repo().join("target/release/armcmm-soak");
     assert!(
         exe.exists(),
         "{} missing: build with cargo build --release --all-targets",

@@ -6,7 +6,7 @@
 //!
 //! Run inside a loopback-only network namespace (DDS must not leave the machine):
 //!   unshare --net sh -c 'ip link set lo up; ip link set lo multicast on;
-//!     ip route add 224.0.0.0/4 dev lo; exec target/release/examples/node_soak --duration 600'
+//!     ip route add 224.0.0.0/4 dev lo; exec target/release/armcmm-soak --duration 600'
 //! Options: --duration S (600) --burst-every S (10) --burst-len S (0.2) --burst-rate HZ
 //! (10000) --domain N (77) --json FILE --node PATH (default: target/release/armcmm).
 
