@@ -198,9 +198,9 @@ fn slow_write_delay() -> Option<std::time::Duration> {
         .map(std::time::Duration::from_millis)
 }
 
-/// Writes `bytes` to `path` atomically: a temporary file beside it, fsync, rename, fsync
-/// of the directory.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+/// The directory of `path` and a temporary file name beside it (`.NAME.tmpPID`), for
+/// writing a file completely before renaming it into place.
+pub fn temp_path_beside(path: &Path) -> Result<(PathBuf, PathBuf)> {
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
         _ => PathBuf::from("."),
@@ -212,6 +212,13 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     tmp_name.push(name);
     tmp_name.push(format!(".tmp{}", std::process::id()));
     let tmp = dir.join(tmp_name);
+    Ok((dir, tmp))
+}
+
+/// Writes `bytes` to `path` atomically: a temporary file beside it, fsync, rename, fsync
+/// of the directory.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let (dir, tmp) = temp_path_beside(path)?;
     let result = (|| -> std::io::Result<()> {
         let mut f = std::fs::File::create(&tmp)?;
         match slow_write_delay() {

@@ -104,17 +104,7 @@ impl BagWriter {
     /// Starts a bag at `path` (written to a temporary file beside it until finished).
     pub fn create(path: impl AsRef<Path>, opts: &BagWriteOptions) -> Result<Self> {
         let path = path.as_ref().to_path_buf();
-        let dir = match path.parent() {
-            Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-            _ => PathBuf::from("."),
-        };
-        let name = path
-            .file_name()
-            .ok_or_else(|| Error::Invalid(format!("{} is not a file path", path.display())))?;
-        let mut tmp_name = std::ffi::OsString::from(".");
-        tmp_name.push(name);
-        tmp_name.push(format!(".tmp{}", std::process::id()));
-        let tmp = dir.join(tmp_name);
+        let (_, tmp) = crate::calfile::temp_path_beside(&path)?;
         let file = File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
         let w = mcap::WriteOptions::new()
             .profile(PROFILE)
