@@ -25,6 +25,10 @@ pub struct Args {
     /// Run sessions one after another until interrupted.
     #[arg(long)]
     repeat: bool,
+    /// Wait this long (s) after starting before publishing, so subscribers can discover
+    /// the publishers first (DDS discovery; volatile late joiners miss earlier samples).
+    #[arg(long, default_value_t = 1.0)]
+    start_delay: f64,
     /// Write the simulated arm's true geometry here (YAML calibration file).
     #[arg(long)]
     truth: Option<PathBuf>,
@@ -42,6 +46,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         rate_hz: a.rate,
         speed: a.speed,
         repeat: a.repeat,
+        start_delay: a.start_delay,
         truth: a.truth,
         ros_args: a.ros_args,
     })

@@ -24,6 +24,8 @@ pub struct DemoOptions {
     pub speed: f64,
     /// Start over (a new seed each round) instead of stopping after one session.
     pub repeat: bool,
+    /// Pause before the first sample (s), for discovery.
+    pub start_delay: f64,
     /// Where to write the true geometry (a calibration file).
     pub truth: Option<PathBuf>,
     pub ros_args: Vec<String>,
@@ -39,6 +41,12 @@ fn now_ns() -> i64 {
 pub fn run(o: DemoOptions) -> anyhow::Result<()> {
     if !(o.speed.is_finite() && o.speed > 0.0) {
         bail!("--speed must be positive, got {}", o.speed);
+    }
+    if !(o.start_delay.is_finite() && o.start_delay >= 0.0) {
+        bail!(
+            "--start-delay must be zero or positive (s), got {}",
+            o.start_delay
+        );
     }
     let ros = RosArgs::parse(&o.ros_args)?;
     if !ros.other.is_empty() {
@@ -91,6 +99,13 @@ pub fn run(o: DemoOptions) -> anyhow::Result<()> {
     let spinner = node.spinner().map_err(|e| anyhow!("{e:?}"))?;
     std::thread::spawn(move || futures::executor::block_on(spinner.spin()));
 
+    // Give subscribers time to discover the publishers: samples sent before a reader has
+    // matched are lost to it (volatile QoS), and the first still readings would then have
+    // no joint data around them.
+    let delay_end = std::time::Instant::now() + Duration::from_secs_f64(o.start_delay);
+    while std::time::Instant::now() < delay_end && !stop.load(Ordering::Relaxed) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
     let mut round = 0u64;
     'sessions: loop {
         let start_ns = now_ns() + 500_000_000;
