@@ -76,26 +76,20 @@ pub fn run(o: DemoOptions) -> anyhow::Result<()> {
             NodeOptions::new().enable_rosout(true),
         )
         .map_err(|e| anyhow!("cannot create the node: {e:?}"))?;
-    let js_topic = node
-        .create_topic(
-            &resolve("joint_states")?,
-            MessageTypeName::new("sensor_msgs", "JointState"),
-            &reliable_publisher(100),
-        )
-        .map_err(|e| anyhow!("{e:?}"))?;
-    let js_pub = node
-        .create_publisher::<JointState>(&js_topic, Some(reliable_publisher(100)))
-        .map_err(|e| anyhow!("{e:?}"))?;
-    let ref_topic = node
-        .create_topic(
-            &resolve("reference_point")?,
-            MessageTypeName::new("geometry_msgs", "PointStamped"),
-            &reliable_publisher(100),
-        )
-        .map_err(|e| anyhow!("{e:?}"))?;
-    let ref_pub = node
-        .create_publisher::<PointStamped>(&ref_topic, Some(reliable_publisher(100)))
-        .map_err(|e| anyhow!("{e:?}"))?;
+    let js_pub = publisher::<JointState>(
+        &mut node,
+        &resolve("joint_states")?,
+        MessageTypeName::new("sensor_msgs", "JointState"),
+        reliable_publisher(100),
+        "joint_states",
+    )?;
+    let ref_pub = publisher::<PointStamped>(
+        &mut node,
+        &resolve("reference_point")?,
+        MessageTypeName::new("geometry_msgs", "PointStamped"),
+        reliable_publisher(100),
+        "reference_point",
+    )?;
     let spinner = node.spinner().map_err(|e| anyhow!("{e:?}"))?;
     std::thread::spawn(move || futures::executor::block_on(spinner.spin()));
 

@@ -473,56 +473,43 @@ pub fn run(raw: Vec<String>) -> anyhow::Result<()> {
 
     // Topics.
     let js_name = resolve("joint_states")?;
-    let js_topic = node
-        .create_topic(
-            &js_name,
-            MessageTypeName::new("sensor_msgs", "JointState"),
-            &sensor_subscription(),
-        )
-        .map_err(|e| anyhow!("topic joint_states: {e:?}"))?;
-    let js_sub = node
-        .create_subscription::<JointState>(&js_topic, Some(sensor_subscription()))
-        .map_err(|e| anyhow!("subscription joint_states: {e:?}"))?;
-    let pos_topic = node
-        .create_topic(
-            &resolve("probe/position")?,
-            MessageTypeName::new("geometry_msgs", "PointStamped"),
-            &reliable_publisher(1000),
-        )
-        .map_err(|e| anyhow!("topic probe/position: {e:?}"))?;
-    let pos_pub = node
-        .create_publisher::<PointStamped>(&pos_topic, Some(reliable_publisher(1000)))
-        .map_err(|e| anyhow!("publisher probe/position: {e:?}"))?;
-    let tf_topic = node
-        .create_topic(
-            &resolve("/tf")?,
-            MessageTypeName::new("tf2_msgs", "TFMessage"),
-            &reliable_publisher(100),
-        )
-        .map_err(|e| anyhow!("topic /tf: {e:?}"))?;
-    let tf_pub = node
-        .create_publisher::<TFMessage>(&tf_topic, Some(reliable_publisher(100)))
-        .map_err(|e| anyhow!("publisher /tf: {e:?}"))?;
-    let diag_topic = node
-        .create_topic(
-            &resolve("/diagnostics")?,
-            MessageTypeName::new("diagnostic_msgs", "DiagnosticArray"),
-            &reliable_publisher(10),
-        )
-        .map_err(|e| anyhow!("topic /diagnostics: {e:?}"))?;
-    let diag_pub = node
-        .create_publisher::<DiagnosticArray>(&diag_topic, Some(reliable_publisher(10)))
-        .map_err(|e| anyhow!("publisher /diagnostics: {e:?}"))?;
-    let ref_topic = node
-        .create_topic(
-            &resolve("reference_point")?,
-            MessageTypeName::new("geometry_msgs", "PointStamped"),
-            &reliable_subscription(100),
-        )
-        .map_err(|e| anyhow!("topic reference_point: {e:?}"))?;
-    let ref_sub = node
-        .create_subscription::<PointStamped>(&ref_topic, Some(sensor_subscription()))
-        .map_err(|e| anyhow!("subscription reference_point: {e:?}"))?;
+    let js_sub = subscription::<JointState>(
+        &mut node,
+        &js_name,
+        MessageTypeName::new("sensor_msgs", "JointState"),
+        sensor_subscription(),
+        sensor_subscription(),
+        "joint_states",
+    )?;
+    let pos_pub = publisher::<PointStamped>(
+        &mut node,
+        &resolve("probe/position")?,
+        MessageTypeName::new("geometry_msgs", "PointStamped"),
+        reliable_publisher(1000),
+        "probe/position",
+    )?;
+    let tf_pub = publisher::<TFMessage>(
+        &mut node,
+        &resolve("/tf")?,
+        MessageTypeName::new("tf2_msgs", "TFMessage"),
+        reliable_publisher(100),
+        "/tf",
+    )?;
+    let diag_pub = publisher::<DiagnosticArray>(
+        &mut node,
+        &resolve("/diagnostics")?,
+        MessageTypeName::new("diagnostic_msgs", "DiagnosticArray"),
+        reliable_publisher(10),
+        "/diagnostics",
+    )?;
+    let ref_sub = subscription::<PointStamped>(
+        &mut node,
+        &resolve("reference_point")?,
+        MessageTypeName::new("geometry_msgs", "PointStamped"),
+        reliable_subscription(100),
+        sensor_subscription(),
+        "reference_point",
+    )?;
 
     // Services.
     let mapping = match cfg.service_mapping {

@@ -1,9 +1,12 @@
 //! Glue between the library's serde types and ros2-client: the `Message` marker (needed
 //! for services) on a transparent newtype, QoS profiles, and ROS parameter values.
 
+use anyhow::anyhow;
 use armcmm::rosargs::ParamValue;
 use ros2_client::qos::{Durability, History, Reliability, WhenFull};
-use ros2_client::{Message, ParameterValue, QosProfile};
+use ros2_client::{
+    Message, MessageTypeName, Name, Node, ParameterValue, Publisher, QosProfile, Subscription,
+};
 use serde::{de::DeserializeOwned, Deserialize, Serialize};
 
 /// A library message type as a ros2-client [`Message`]; serialises exactly as `T`.
@@ -12,6 +15,38 @@ use serde::{de::DeserializeOwned, Deserialize, Serialize};
 pub struct Wire<T>(pub T);
 
 impl<T: Serialize + DeserializeOwned> Message for Wire<T> {}
+
+/// A topic and a publisher on it, both with `qos`; errors name the topic by `label`.
+pub fn publisher<T: Serialize>(
+    node: &mut Node,
+    name: &Name,
+    type_name: MessageTypeName,
+    qos: QosProfile,
+    label: &str,
+) -> anyhow::Result<Publisher<T>> {
+    let topic = node
+        .create_topic(name, type_name, &qos)
+        .map_err(|e| anyhow!("topic {label}: {e:?}"))?;
+    node.create_publisher::<T>(&topic, Some(qos))
+        .map_err(|e| anyhow!("publisher {label}: {e:?}"))
+}
+
+/// A topic (with `topic_qos`) and a subscription on it (with `qos`); errors name the topic
+/// by `label`.
+pub fn subscription<T: DeserializeOwned + 'static>(
+    node: &mut Node,
+    name: &Name,
+    type_name: MessageTypeName,
+    topic_qos: QosProfile,
+    qos: QosProfile,
+    label: &str,
+) -> anyhow::Result<Subscription<T>> {
+    let topic = node
+        .create_topic(name, type_name, &topic_qos)
+        .map_err(|e| anyhow!("topic {label}: {e:?}"))?;
+    node.create_subscription::<T>(&topic, Some(qos))
+        .map_err(|e| anyhow!("subscription {label}: {e:?}"))
+}
 
 /// Subscription for sensor streams: best effort (matches both best-effort and reliable
 /// publishers), deep enough to ride out a stall of a second at 1 kHz.
