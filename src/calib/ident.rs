@@ -48,8 +48,9 @@ pub struct Identifiability {
     pub column_norms: [f64; N_PARAMS],
     /// The unidentifiable directions, held at nominal by the solvers.
     pub null_directions: Vec<NullDirection>,
-    /// Orthonormal basis (scaled coordinates, 24×rank) of the identifiable directions.
-    identifiable: DMatrix<f64>,
+    /// Orthonormal basis (scaled coordinates, 24×rank) of the identifiable directions
+    /// (empty for a joint problem with set-up unknowns).
+    pub(crate) identifiable: DMatrix<f64>,
 }
 
 impl Identifiability {
@@ -202,7 +203,8 @@ pub fn identifiability_of_poses(
             null[(r, i)] = v_t[(rank + r, i)] * scale(column_norms[i]);
         }
     }
-    let null_directions = name_directions(null);
+    let names: Vec<String> = PARAM_NAMES.iter().map(|s| s.to_string()).collect();
+    let null_directions = name_rows(null, &names);
     Ok(Identifiability {
         rank,
         condition_number: smax / sv[rank - 1],
@@ -227,9 +229,9 @@ pub fn generic_rank(params: &Params, tolerance: f64) -> Result<usize> {
     Ok(identifiability_of_poses(params, &poses, tolerance)?.rank)
 }
 
-/// Reduced row-echelon form of the rows of `m` (pivots in paper order), as named
-/// directions.
-fn name_directions(mut m: DMatrix<f64>) -> Vec<NullDirection> {
+/// Reduced row-echelon form of the rows of `m` (pivots in column order), as directions
+/// named after the columns `names`.
+pub(crate) fn name_rows(mut m: DMatrix<f64>, names: &[String]) -> Vec<NullDirection> {
     let (k, n) = m.shape();
     let mut row = 0;
     let mut pivots = Vec::new();
@@ -267,7 +269,7 @@ fn name_directions(mut m: DMatrix<f64>) -> Vec<NullDirection> {
         .map(|r| {
             let terms: Vec<(String, f64)> = (0..n)
                 .filter(|&c| m[(r, c)].abs() > COEFF_EPS)
-                .map(|c| (PARAM_NAMES[c].to_string(), m[(r, c)]))
+                .map(|c| (names[c].clone(), m[(r, c)]))
                 .collect();
             NullDirection {
                 name: combination_name(&terms),
@@ -278,7 +280,7 @@ fn name_directions(mut m: DMatrix<f64>) -> Vec<NullDirection> {
 }
 
 /// `a + b - 0.5*c`.
-fn combination_name(terms: &[(String, f64)]) -> String {
+pub(crate) fn combination_name(terms: &[(String, f64)]) -> String {
     let mut s = String::new();
     for (i, (name, c)) in terms.iter().enumerate() {
         let mag = c.abs();

@@ -21,6 +21,59 @@ fn params_json(p: &crate::params::Params) -> Value {
 
 pub(crate) fn report_json(r: &Report) -> Value {
     let id = &r.identifiability;
+    let mut j = base_json(r, id);
+    if let Some(obj) = j.as_object_mut() {
+        if let Some(reg) = &r.registration {
+            let q = reg.rotation.quaternion();
+            obj.insert(
+                "registration".into(),
+                json!({
+                    "frame_id": reg.frame_id,
+                    "translation": [num(reg.translation.x), num(reg.translation.y), num(reg.translation.z)],
+                    "rotation": [num(q.i), num(q.j), num(q.k), num(q.w)],
+                }),
+            );
+        }
+        if !r.kinds.is_empty() {
+            obj.insert(
+                "kinds".into(),
+                r.kinds
+                    .iter()
+                    .map(|k| {
+                        json!({
+                            "kind": k.kind.name(),
+                            "count": k.count,
+                            "sigma": num(k.sigma),
+                            "sigma_estimated": k.sigma_estimated,
+                            "rms_before": num(k.rms_before),
+                            "rms_after": num(k.rms_after),
+                        })
+                    })
+                    .collect::<Vec<_>>()
+                    .into(),
+            );
+        }
+        if !r.seats.is_empty() {
+            obj.insert(
+                "seats".into(),
+                r.seats
+                    .iter()
+                    .map(|(l, p)| json!({"seat": l, "position": [num(p.x), num(p.y), num(p.z)]}))
+                    .collect::<Vec<_>>()
+                    .into(),
+            );
+        }
+        if let Some(v) = &r.volume {
+            obj.insert(
+                "volume_uncertainty".into(),
+                json!({"poses": v.poses, "rms": num(v.rms), "max": num(v.max)}),
+            );
+        }
+    }
+    j
+}
+
+fn base_json(r: &Report, id: &super::Identifiability) -> Value {
     json!({
         "method": r.method.name(),
         "seed": r.seed,
@@ -129,7 +182,40 @@ pub(crate) fn calibration_file(r: &Report, nominal: &CalibrationFile) -> Calibra
     );
     put("evaluations", Y::Number(r.total_evaluations.into()));
     put("elapsed_s", f(r.elapsed_s));
+    if !r.kinds.is_empty() {
+        put(
+            "kinds",
+            Y::Sequence(
+                r.kinds
+                    .iter()
+                    .map(|k| {
+                        let mut e = Mapping::new();
+                        e.insert("kind".into(), Y::String(k.kind.name().into()));
+                        e.insert("count".into(), Y::Number((k.count as u64).into()));
+                        e.insert("sigma_m".into(), f(k.sigma));
+                        e.insert("sigma_estimated".into(), Y::Bool(k.sigma_estimated));
+                        e.insert("rms_after_m".into(), f(k.rms_after));
+                        Y::Mapping(e)
+                    })
+                    .collect(),
+            ),
+        );
+    }
+    if let Some(v) = &r.volume {
+        put("volume_sigma_rms_m", f(v.rms));
+        put("volume_sigma_max_m", f(v.max));
+    }
     cal.metadata.insert("calibration".into(), Y::Mapping(m));
+    // A calibration from control points in the base frame has no registration: an old one
+    // from the nominal file would not belong to the result.
+    cal.metadata.remove("registration");
+    if let Some(reg) = &r.registration {
+        cal.metadata.insert("registration".into(), reg.to_yaml());
+    }
+    cal.metadata.remove("covariance");
+    if let Some(c) = &r.covariance {
+        cal.metadata.insert("covariance".into(), c.to_yaml());
+    }
     cal
 }
 

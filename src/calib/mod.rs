@@ -23,9 +23,13 @@ mod json;
 mod lsq;
 mod problem;
 mod procedure;
+pub mod setup;
+pub mod uncertainty;
 
 pub use ident::{identifiability, Identifiability, NullDirection};
 pub use problem::{residual_norms, rms};
+pub use setup::{Kind, KindFit, Registration, Setup};
+pub use uncertainty::{Covariance, VolumeUncertainty};
 
 use crate::calfile::CalibrationFile;
 use crate::error::{Error, Result};
@@ -135,6 +139,21 @@ pub struct Options {
     /// Cross-validation folds: `k = min(m, folds)`; 0 or 1 disables cross-validation
     /// (then `rms_validation` is NaN).
     pub folds: usize,
+    /// Standard deviations of the kinds of observation in a set-up calibration
+    /// ([`calibrate_setup`]); `None` estimates a kind's from its residuals.
+    pub sigma: Sigmas,
+}
+
+/// Standard deviations (m) of the kinds of observation: per coordinate for control points
+/// and cone-seat touches, per length for ball bars. `None`: estimated from the residuals.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Sigmas {
+    /// Control points.
+    pub points: Option<f64>,
+    /// Cone-seat touches (the seating scatter).
+    pub seats: Option<f64>,
+    /// Ball-bar lengths.
+    pub lengths: Option<f64>,
 }
 
 impl Default for Options {
@@ -156,6 +175,7 @@ impl Default for Options {
             max_outlier_fraction: 0.2,
             prior: true,
             folds: 10,
+            sigma: Sigmas::default(),
         }
     }
 }
@@ -252,6 +272,18 @@ pub struct Report {
     pub prior_weight: f64,
     /// Convergence of the final fit: best RMS error against step and evaluations.
     pub history: Vec<HistoryPoint>,
+    /// The estimated pose of the reference instrument (set-up calibrations with
+    /// registration).
+    pub registration: Option<Registration>,
+    /// How each kind of observation entered the fit: count, σ (given or estimated), RMS
+    /// before and after. Empty for a plain calibration from control points.
+    pub kinds: Vec<KindFit>,
+    /// Estimated cone-seat positions (m, base frame), by label.
+    pub seats: Vec<(String, nalgebra::Vector3<f64>)>,
+    /// Covariance of the calibrated parameters (identifiable subspace).
+    pub covariance: Option<Covariance>,
+    /// Predicted 1σ position uncertainty over the working volume.
+    pub volume: Option<VolumeUncertainty>,
 }
 
 impl Report {
@@ -284,6 +316,33 @@ pub fn calibrate(
     check_options(opts)?;
     check_points(nominal, points)?;
     procedure::run(nominal, points, opts, progress, start)
+}
+
+/// Calibrates `nominal` from a set-up: control points (in the base frame or, with
+/// registration, in the instrument's frame), cone-seat touches and ball-bar placements in
+/// one weighted least-squares problem (see [`setup`]). A set-up of control points alone
+/// without registration is the plain [`calibrate`].
+///
+/// The report's `points_total`/`points_used` count observations of every kind,
+/// `rms_before`/`rms_after` are RMS residual norms over them (m; a bar's residual is its
+/// length error), and `residuals_*` list them in the order points, touches, placements.
+/// Outlier rejection and cross-validation apply to plain calibrations only.
+pub fn calibrate_setup(
+    nominal: &CalibrationFile,
+    observations: &Setup<'_>,
+    opts: &Options,
+    progress: &mut dyn FnMut(&Progress) -> bool,
+) -> Result<Report> {
+    if observations.register.is_none()
+        && observations.seats.is_empty()
+        && observations.bars.is_empty()
+    {
+        return calibrate(nominal, observations.points, opts, progress);
+    }
+    let start = Instant::now();
+    check_options(opts)?;
+    check_points(nominal, &[])?;
+    procedure::run_setup(nominal, observations, opts, progress, start)
 }
 
 fn check_options(o: &Options) -> Result<()> {

@@ -21,7 +21,7 @@ use super::ga::{self, GaSettings};
 use super::ident::{generic_rank, identifiability, Identifiability};
 use super::lsq::{self, Local, LocalSettings};
 use super::problem::{residual_norms, residuals, sum_sq, Subspace};
-use super::{HistoryPoint, Method, Options, Progress, Report, Stage};
+use super::{setup, Covariance, HistoryPoint, Method, Options, Progress, Report, Setup, Stage};
 use crate::calfile::CalibrationFile;
 use crate::error::{Error, Result};
 use crate::observation::ControlPoint;
@@ -404,6 +404,10 @@ pub(crate) fn run(
 
     let rms_before = (sum_sq(nom, &fitted) / mu as f64).sqrt();
     let rms_after = (best.cost / mu as f64).sqrt();
+    let covariance = plain_covariance(&sub, &best, &fitted);
+    let volume = covariance
+        .as_ref()
+        .map(|c| c.volume(&best.params, &nominal.limits()));
     Ok(Report {
         method: opts.method,
         seed: opts.seed,
@@ -428,5 +432,104 @@ pub(crate) fn run(
         residuals_after: residual_norms(&best.params, points),
         prior_weight: best.ridge,
         history: best.history,
+        registration: None,
+        kinds: Vec::new(),
+        seats: Vec::new(),
+        covariance,
+        volume,
+    })
+}
+
+/// Covariance of a plain calibration: σ²·W(B + λ·prior)⁻¹Wᵀ with B the reduced normal
+/// matrix at the result, σ² the noise variance per coordinate (the prior weight λ when the
+/// default method used its prior, else Σ|e|²/(3m − r)). `None` for an exact fit or no
+/// degrees of freedom.
+fn plain_covariance(sub: &Subspace, best: &Fit, points: &[ControlPoint]) -> Option<Covariance> {
+    let r = sub.dim();
+    let rows = 3 * points.len();
+    if rows <= r {
+        return None;
+    }
+    let dof = rows - r;
+    let mut ws = super::problem::Workspace::default();
+    let (mut a, mut g) = (
+        super::problem::Normal::zeros(),
+        super::problem::Gradient::zeros(),
+    );
+    let cost = super::problem::normal_equations(&best.params, points, &mut ws, &mut a, &mut g);
+    let (mut b, _) = sub.reduce(&a, &g);
+    let sigma2 = if best.ridge > 0.0 {
+        b += &sub.prior * best.ridge;
+        best.ridge
+    } else {
+        cost / dof as f64
+    };
+    if !(sigma2 > 0.0 && sigma2.is_finite()) {
+        return None;
+    }
+    let inv = b.cholesky()?.inverse() * sigma2;
+    let c = &sub.basis * inv * sub.basis.transpose();
+    let mut matrix = nalgebra::SMatrix::<f64, N_PARAMS, N_PARAMS>::zeros();
+    matrix.copy_from(&c);
+    Some(Covariance { matrix, dof })
+}
+
+/// A set-up calibration: the joint problem of [`super::setup`].
+pub(crate) fn run_setup(
+    nominal: &CalibrationFile,
+    observations: &Setup<'_>,
+    opts: &Options,
+    progress: &mut dyn FnMut(&Progress) -> bool,
+    start: Instant,
+) -> Result<Report> {
+    let mut problem = setup::Problem::new(*observations)?;
+    let fit = setup::solve(&nominal.params, &mut problem, opts, progress)?;
+    let params = setup::Problem::params(&fit.x);
+    let before = problem.norms(&fit.e_before);
+    let after = problem.norms(&fit.e_after);
+    let n = before.len();
+    let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt();
+    let mut matrix = nalgebra::SMatrix::<f64, N_PARAMS, N_PARAMS>::zeros();
+    matrix.copy_from(&fit.arm_covariance);
+    let covariance = Covariance {
+        matrix,
+        dof: fit.dof,
+    };
+    let volume = covariance.volume(&params, &nominal.limits());
+    let seats = problem
+        .seat_labels
+        .iter()
+        .cloned()
+        .zip(problem.seat_positions(&fit.x))
+        .collect();
+    Ok(Report {
+        method: opts.method,
+        seed: opts.seed,
+        params,
+        points_total: n,
+        points_used: n,
+        rms_before: rms(&before),
+        rms_after: rms(&after),
+        rms_validation: f64::NAN,
+        folds: 0,
+        iterations: fit.iterations,
+        generations: 0,
+        evaluations: fit.evaluations,
+        total_evaluations: fit.evaluations,
+        elapsed_s: start.elapsed().as_secs_f64(),
+        converged: fit.converged,
+        unidentifiable: fit.identifiability.names(),
+        identifiability: fit.identifiability,
+        outliers: Vec::new(),
+        outliers_excluded: false,
+        residuals_before: before,
+        residuals_after: after,
+        prior_weight: 0.0,
+        history: fit.history,
+        registration: problem.registration(&fit.x),
+        kinds: fit.kinds,
+        seats,
+        covariance: Some(covariance),
+        volume: Some(volume),
     })
 }

@@ -2,7 +2,7 @@
 
 use super::report_svg;
 use anyhow::{bail, Context};
-use armcmm::calib::{calibrate, Method, Options, Progress, Report, Stage};
+use armcmm::calib::{calibrate_setup, Method, Options, Progress, Report, Setup, Sigmas, Stage};
 use armcmm::{csv, CalibrationFile, ControlPoint};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::io::IsTerminal;
@@ -48,6 +48,32 @@ pub struct Args {
     /// Cross-validation folds (k = min(points, folds)); 0 disables.
     #[arg(long)]
     folds: Option<usize>,
+    /// Estimate the reference instrument's pose (6 DOF) with the arm: the control points'
+    /// coordinates are in the instrument's frame. The file gains `registration:`
+    /// (frame_id, translation [x,y,z] m, rotation [x,y,z,w]; p_base = R·p + t).
+    #[arg(long)]
+    register: bool,
+    /// With --register and --points: the instrument's frame id to record (from a bag, the
+    /// reference points' own frame is recorded).
+    #[arg(long, default_value = "instrument")]
+    instrument_frame: String,
+    /// Cone-seat touches CSV: seat,theta0,theta1,alpha1,theta2,alpha2,theta3 (label,
+    /// rad); each seat's position is estimated.
+    #[arg(long)]
+    seats: Option<PathBuf>,
+    /// Ball-bar placements CSV: length,a_theta0..a_theta3,b_theta0..b_theta3 (m, rad).
+    #[arg(long)]
+    lengths: Option<PathBuf>,
+    /// Standard deviation of a control-point coordinate (m); estimated from the residuals
+    /// if absent.
+    #[arg(long)]
+    sigma_points: Option<f64>,
+    /// Standard deviation of a cone-seat touch coordinate (m); estimated if absent.
+    #[arg(long)]
+    sigma_seats: Option<f64>,
+    /// Standard deviation of a ball-bar length (m); estimated if absent.
+    #[arg(long)]
+    sigma_lengths: Option<f64>,
     /// Where to write the calibrated file (atomically; never written if the calibration
     /// fails or is worse than the nominal geometry).
     #[arg(long)]
@@ -60,24 +86,66 @@ pub struct Args {
     report: Option<PathBuf>,
 }
 
-/// The control points and a name for their source. Exactly one source must be given.
-pub fn load_points(args: &Args) -> anyhow::Result<(Vec<ControlPoint>, String)> {
+/// The one frame of a bag's reference points (for registration); two or more frames are
+/// an error.
+fn reference_frame(path: &std::path::Path, topic: &str) -> anyhow::Result<String> {
+    let reader = armcmm::bag::BagReader::open(path)?;
+    let (msgs, _) = reader.read_topic::<armcmm::ros::msgs::PointStamped>(topic)?;
+    let mut frames: Vec<String> = Vec::new();
+    for (_, m) in &msgs {
+        if !frames.contains(&m.header.frame_id) {
+            frames.push(m.header.frame_id.clone());
+        }
+    }
+    match frames.len() {
+        0 => bail!("{}: no reference points on {topic}", path.display()),
+        1 => Ok(frames.remove(0)),
+        _ => bail!(
+            "{}: reference points on {topic} are in {} frames ({}); registration needs all of them in one instrument frame",
+            path.display(),
+            frames.len(),
+            frames.iter().map(|f| format!("`{f}`")).collect::<Vec<_>>().join(", ")
+        ),
+    }
+}
+
+/// The control points, a name for their source, and (with --register) the instrument's
+/// frame id. At most one source; none is allowed only with --seats or --lengths.
+pub fn load_points(args: &Args) -> anyhow::Result<(Vec<ControlPoint>, String, Option<String>)> {
     let sources = usize::from(args.points.is_some()) + usize::from(args.bag.is_some());
-    if sources != 1 {
-        bail!("give exactly one source of control points (--points CSV or --bag MCAP)");
+    let others = args.seats.is_some() || args.lengths.is_some();
+    if sources > 1 || (sources == 0 && !others) {
+        bail!("give one source of control points (--points CSV or --bag MCAP), or cone seats (--seats) or ball bars (--lengths)");
+    }
+    if args.register && sources == 0 {
+        bail!("--register needs control points in the instrument's frame (--points CSV or --bag MCAP)");
     }
     if let Some(path) = &args.bag {
+        if args.register {
+            let frame = reference_frame(path, &args.pairing.reference_topic)?;
+            let mut pairing = args.pairing.clone();
+            pairing.frame = frame.clone();
+            let pts = super::points::read_bag_points(path, &pairing)?;
+            return Ok((pts, path.display().to_string(), Some(frame)));
+        }
         let pts = super::points::read_bag_points(path, &args.pairing)?;
-        return Ok((pts, path.display().to_string()));
+        return Ok((pts, path.display().to_string(), None));
     }
     if let Some(path) = &args.points {
         let f = std::fs::File::open(path)
             .with_context(|| format!("{}: cannot open", path.display()))?;
         let name = path.display().to_string();
         let pts = csv::read_control_points(std::io::BufReader::new(f), &name)?;
-        return Ok((pts, name));
+        let frame = args.register.then(|| args.instrument_frame.clone());
+        return Ok((pts, name, frame));
     }
-    bail!("no source of control points")
+    Ok((Vec::new(), String::new(), None))
+}
+
+fn open(path: &std::path::Path) -> anyhow::Result<std::io::BufReader<std::fs::File>> {
+    Ok(std::io::BufReader::new(
+        std::fs::File::open(path).with_context(|| format!("{}: cannot open", path.display()))?,
+    ))
 }
 
 fn options(args: &Args) -> Options {
@@ -100,6 +168,11 @@ fn options(args: &Args) -> Options {
     if let Some(k) = args.folds {
         o.folds = k;
     }
+    o.sigma = Sigmas {
+        points: args.sigma_points,
+        seats: args.sigma_seats,
+        lengths: args.sigma_lengths,
+    };
     o
 }
 
@@ -127,7 +200,27 @@ fn stage_name(s: Stage) -> String {
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     let nominal = CalibrationFile::read(&args.nominal)?;
-    let (points, source) = load_points(&args)?;
+    let (points, mut source, frame) = load_points(&args)?;
+    let seats = match &args.seats {
+        Some(p) => csv::read_seat_touches(open(p)?, &p.display().to_string())?,
+        None => Vec::new(),
+    };
+    let bars = match &args.lengths {
+        Some(p) => csv::read_bar_placements(open(p)?, &p.display().to_string())?,
+        None => Vec::new(),
+    };
+    for p in [&args.seats, &args.lengths].into_iter().flatten() {
+        if !source.is_empty() {
+            source.push_str(" and ");
+        }
+        source.push_str(&p.display().to_string());
+    }
+    let observations = Setup {
+        points: &points,
+        register: frame.as_deref(),
+        seats: &seats,
+        bars: &bars,
+    };
     let opts = options(&args);
     let bar = progress_bar();
     let mut last_stage = None;
@@ -143,7 +236,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
         true
     };
-    let result = calibrate(&nominal, &points, &opts, &mut on_progress);
+    let result = calibrate_setup(&nominal, &observations, &opts, &mut on_progress);
     bar.finish_and_clear();
     let report = result.with_context(|| format!("calibrating against {source}"))?;
     check_acceptable(&report)?;
@@ -240,6 +333,36 @@ fn print_summary(r: &Report, source: &str, args: &Args) {
         id.rank, id.condition_number, id.smallest_singular_value
     );
     println!("  held at nominal: {}", r.unidentifiable.join(", "));
+    for k in &r.kinds {
+        println!(
+            "  {}: {} observation(s), sigma {} ({}), RMS {} -> {}",
+            k.kind.name(),
+            k.count,
+            mm(k.sigma),
+            if k.sigma_estimated {
+                "estimated from the residuals"
+            } else {
+                "given"
+            },
+            mm(k.rms_before),
+            mm(k.rms_after)
+        );
+    }
+    if let Some(reg) = &r.registration {
+        let q = reg.rotation.quaternion();
+        println!(
+            "  registration of `{}`: translation [{:.6}, {:.6}, {:.6}] m, rotation [{:.9}, {:.9}, {:.9}, {:.9}] (x, y, z, w)",
+            reg.frame_id, reg.translation.x, reg.translation.y, reg.translation.z, q.i, q.j, q.k, q.w
+        );
+    }
+    if let Some(v) = &r.volume {
+        println!(
+            "  predicted 1-sigma position uncertainty over the working volume ({} poses within the joint limits): RMS {}, max {}",
+            v.poses,
+            mm(v.rms),
+            mm(v.max)
+        );
+    }
     println!("  wrote {}", args.output.display());
     if let Some(p) = &args.report {
         println!("  report {}", p.display());

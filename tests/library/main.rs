@@ -15,5 +15,6 @@ mod props;
 mod scipy;
 mod security;
 mod session;
+mod setups;
 mod sim;
 mod touch;
