@@ -1,5 +1,5 @@
 # Nominal (design) geometry of the simulated 6-axis arm used by the shipped bags.
-# Pair-unit model of MODEL.md; metres and radians; reach about 1.2 m from the shoulder.
+# Pair-unit model (armcmm::model docs); metres and radians; reach about 1.2 m from the shoulder.
 arm_id: sim-arm-1
 description: nominal design geometry of the simulated arm (no manufacturing errors)
 parameters:

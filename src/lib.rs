@@ -5,7 +5,8 @@
 //! binary are thin layers over it. Units are SI throughout: metres and radians.
 //!
 //! - The arm: its 24 parameters and six joints ([`params`]), the pair-unit forward
-//!   kinematics and its Jacobian ([`model`]), the calibration file ([`calfile`]).
+//!   kinematics and its Jacobian ([`model`]: frames, units, the corrections to the paper,
+//!   what the probe positions can identify), the calibration file ([`calfile`]).
 //! - What is measured: [`observation`]s (control points, seat touches, bar placements,
 //!   sphere touches) and their CSV layouts ([`csv`]).
 //! - The calibration engine ([`calib`]).

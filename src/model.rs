@@ -1,14 +1,90 @@
-//! The pair-unit forward kinematics of MODEL.md and its analytic Jacobian (the paper's L).
+//! The pair-unit forward kinematics of the arm and its analytic Jacobian (the paper's L).
 //!
-//! Pair unit (frame i-1 to frame i):
-//! `T = Trans(0, -r, d) · Rot(Z, theta) · Trans(a, -s, 0) · Rot(X, alpha)`;
-//! base: `T0` with `theta0`, `r0`, `a0`; probe `P = T0 · T01 · T12 · T23 · (0,0,0,1)`,
-//! with `alpha3 = 0`. Each model angle is its encoder reading plus its zero offset.
+//! # Units and frames
+//!
+//! SI throughout (REP 103): lengths in metres, angles in radians, in files, messages and on
+//! the command line (the paper's own figures are in millimetres). The base frame
+//! (`base_link` in the node and the bags) has its Z axis up along the axis of joint 0 and
+//! its origin where that axis meets the base plate. The probe position is the probe tip's
+//! centre in that frame.
+//!
+//! # The pair unit
+//!
+//! Two neighbouring links, i-1 and i, are joined by joint i. Each link's centre line is
+//! perpendicular to the joint axis but skew to it. Frame i has its origin on link i's
+//! centre line at the foot of the common perpendicular with the next joint axis, X along
+//! the centre line, Z along the next joint axis and Y = Z × X. Going from frame i-1 to
+//! frame i takes six numbers: the two common-perpendicular lengths `r` and `s`, the joint
+//! thickness `d`, the joint angle `theta`, the link length `a` and the link's own twist
+//! about its centre line, `alpha`:
+//!
+//! ```text
+//! T(i-1,i) = Trans(0, -r, d) · Rot(Z, theta) · Trans(a, -s, 0) · Rot(X, alpha)
+//!
+//!          | cθ  -sθ·cα   sθ·sα   a·cθ + s·sθ     |
+//!        = | sθ   cθ·cα  -cθ·sα   a·sθ - s·cθ - r |
+//!          | 0    sα      cα      d               |
+//!          | 0    0       0       1               |
+//! ```
+//!
+//! The base transform takes `theta0`, `r0` and `a0`:
+//!
+//! ```text
+//!      | 0   sθ0   cθ0   -r0·cθ0 |
+//! T0 = | 0  -cθ0   sθ0   -r0·sθ0 |
+//!      | 1   0     0      a0     |
+//!      | 0   0     0      1      |
+//! ```
+//!
+//! and the probe is the origin of frame 3:
+//! `P = T0 · T(0,1) · T(1,2) · T(2,3) · (0, 0, 0, 1)ᵀ`, with `alpha3 = 0` (the last link
+//! has no twist encoder).
+//!
+//! # Corrections to the paper
+//!
+//! - The paper's product formula for the pair unit, printed above its matrix, writes the
+//!   thickness shift as `Trans(0, 0, -d)` and applies the `s` shift before the rotation
+//!   about Z. Its text and its matrix both disagree with that formula; this crate follows
+//!   the matrix (the product written above), which is the one consistent reading.
+//! - The paper's least-squares step `(LᵀL)⁻¹ Lᵀ ΔQ` is singular as printed, because the
+//!   24 parameters are not all identifiable (below). The calibration engine
+//!   ([`crate::calib`]) solves in the identifiable subspace instead.
+//! - The paper simulates in millimetres; everything here is metres.
+//!
+//! # Parameters and encoders
+//!
+//! 24 parameters in the paper's order ([`crate::params::PARAM_NAMES`]): `d0..d3`,
+//! `r0..r3`, `s0..s3`, `a0..a3`, `theta_offset0..3`, `alpha_offset0..3`. Six encoders, in
+//! this order ([`crate::params::JOINT_NAMES`]): `theta0, theta1, alpha1, theta2, alpha2,
+//! theta3`. Every angle of the model is its encoder reading plus that angle's zero
+//! offset: `theta(i) = q + theta_offset(i)`, `alpha(i) = q + alpha_offset(i)`.
+//!
+//! # What the probe positions can determine
+//!
+//! - `d0`, `s0`, `alpha_offset0` and `alpha_offset3` do not enter the probe position at
+//!   all: their Jacobian columns are exactly zero.
+//! - Of the 20 that enter, only 18 combinations are identifiable from probe positions.
+//!   `d1` and `r0` move the probe along the same line (joint 1's thickness and the base
+//!   offset), so one direction in (`d1`, `r0`) is not seen; the engine names it
+//!   `d1 + r0`. And the probe offset (`a3`, `s3`) and the zero of `theta3` enter only as
+//!   the vector `(a3, -s3)` turned by `theta_offset3`, so turning that vector a little and
+//!   changing its components to match is not seen either: the direction
+//!   `δs3 = 1, δa3 = -s3/a3, δtheta_offset3 = 1/a3`, named
+//!   `s3 - 0.166667*a3 + 6.666667*theta_offset3` for `a3 = 0.15 m`, `s3 = 0.025 m`.
+//! - So the Jacobian stacked over generic poses has rank 18 of 24. The engine finds these
+//!   directions numerically from the Jacobian ([`crate::calib::identifiability`]), with no
+//!   list in the code, holds them at their nominal values and names them in its report
+//!   and in every calibration file it writes (`unidentifiable_held_at_nominal`).
+//!
+//! # Accuracy and cost
 //!
 //! The position is built from the probe outwards (each unit maps a point of its own frame
 //! into the previous one), so it costs six `sin_cos` calls and a few dozen flops. The
 //! Jacobian is exact: each unit's parameters act on the point in its own frame, and the
 //! derivative is rotated into the base frame by the product of the preceding rotations.
+//! Tests check the position against [`position_by_matrices`] (the 4×4 product above) and
+//! against forward-kinematics cases computed by an independent implementation
+//! (`tests/data/fk.json`, to 1e-12 m), and the Jacobian against central differences.
 
 use crate::params::{idx, Joints, Params, N_PARAMS};
 use nalgebra::{SMatrix, Vector3};
@@ -309,7 +385,7 @@ fn unit_columns<T: Lanes>(
     }
 }
 
-/// The full homogeneous chain by 4×4 matrix products, exactly as MODEL.md prints it.
+/// The full homogeneous chain by 4×4 matrix products, as the module documentation writes it.
 ///
 /// Slow; kept as an independent reference for tests of [`position`].
 #[rustfmt::skip]

@@ -277,7 +277,7 @@ mod tests {
     use nalgebra::Matrix4;
     use rand::{Rng, SeedableRng};
 
-    /// Frame 3 by the 4x4 matrices MODEL.md prints (alpha3 = 0).
+    /// Frame 3 by the 4x4 matrices of [`crate::model`] (alpha3 = 0).
     fn frame3_by_matrices(p: &Params, q: &Joints) -> Matrix4<f64> {
         #[rustfmt::skip]
         let unit = |r: f64, d: f64, th: f64, a: f64, s: f64, al: f64| {

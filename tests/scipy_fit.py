@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Independent reference calibration: the pair-unit model of MODEL.md, vectorised in numpy
+"""Independent reference calibration: the pair-unit model (armcmm::model's documentation), vectorised in numpy
 (4x4 homogeneous matrices, exactly as printed there), fitted with scipy.optimize.least_squares.
 
 Shares no code with armcmm. Usage:
@@ -54,7 +54,7 @@ def read_points(path):
 
 
 def unit(r, d, th, a, s, al):
-    """The pair-unit matrix of MODEL.md for arrays of angles th, al (N,) -> (N,4,4)."""
+    """The pair-unit matrix for arrays of angles th, al (N,) -> (N,4,4)."""
     n = th.shape[0]
     ct, st, ca, sa = np.cos(th), np.sin(th), np.cos(al), np.sin(al)
     m = np.zeros((n, 4, 4))

@@ -1,4 +1,4 @@
-//! The paper's real-coded genetic algorithm (paper 3.2), as MODEL.md states it.
+//! The paper's real-coded genetic algorithm (paper 3.2), as the paper states it.
 //!
 //! - One chromosome is the whole 24-parameter vector, one real gene per parameter, within
 //!   `nominal ± search_range`.

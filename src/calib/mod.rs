@@ -6,7 +6,7 @@
 //! - `gn`: the paper's linearised least-squares iteration (Gauss–Newton) with a rank-aware
 //!   solve,
 //! - `lm`: Levenberg–Marquardt on the same residuals,
-//! - `ga`: the paper's real-coded genetic algorithm, exactly as MODEL.md states it,
+//! - `ga`: the paper's real-coded genetic algorithm, as the paper states it,
 //! - `default`: a global multi-start over the search ranges followed by an exact
 //!   least-squares polish.
 //!

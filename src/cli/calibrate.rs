@@ -28,7 +28,7 @@ pub struct Args {
     #[arg(long, default_value = "default")]
     method: Method,
     /// Seed of the random generator (ga, default): equal seeds give identical runs.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 1)]
     seed: u64,
     /// GA: largest number of generations T_max.
     #[arg(long)]

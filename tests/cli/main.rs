@@ -5,3 +5,4 @@ mod support;
 
 mod calibrate;
 mod fk;
+mod readme;
