@@ -115,7 +115,7 @@ pub fn load_points(args: &Args) -> anyhow::Result<(Vec<ControlPoint>, String, Op
     let sources = usize::from(args.points.is_some()) + usize::from(args.bag.is_some());
     let others = args.seats.is_some() || args.lengths.is_some();
     if sources > 1 || (sources == 0 && !others) {
-        bail!("give one source of control points (--points CSV or --bag MCAP), or cone seats (--seats) or ball bars (--lengths)");
+        bail!("give exactly one source of control points (--points CSV or --bag MCAP), or cone seats (--seats) or ball bars (--lengths)");
     }
     if args.register && sources == 0 {
         bail!("--register needs control points in the instrument's frame (--points CSV or --bag MCAP)");
