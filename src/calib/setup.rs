@@ -1,7 +1,7 @@
 //! Calibration from real set-ups: one weighted least-squares problem over the arm's
 //! parameters and the unknowns of the set-up.
 //!
-//! The joint parameter vector `x` is laid out in blocks (see [`Layout`]):
+//! The joint parameter vector `x` is laid out in blocks (`Layout` in the source):
 //!
 //! | block | size | meaning |
 //! |---|---|---|
@@ -16,7 +16,7 @@
 //! - ball-bar placements: `L − |P(q_a) − P(q_b)|` (1 row).
 //!
 //! A new kind of observation adds a residual block (and, if it has unknowns, a parameter
-//! block) to [`Problem::evaluate`]; the identifiability analysis, the solver, the noise
+//! block) to `Problem::evaluate`; the identifiability analysis, the solver, the noise
 //! estimates and the covariance work on the stacked Jacobian and need no change.
 //!
 //! Starts: the nominal arm; the registration from the Kabsch fit of the instrument's

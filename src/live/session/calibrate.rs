@@ -247,6 +247,9 @@ impl Session {
         };
         let previous = job.start.clone();
         let mut new_file = report.calibration_file(&job.start);
+        // The node's file keeps its size and its save time: the parameter covariance
+        // (hundreds of numbers) is written by `armcmm calibrate`, not by the node.
+        new_file.metadata.remove("covariance");
         // The arm id travels with the calibration.
         if let Some(id) = previous.metadata.get("arm_id") {
             new_file.metadata.insert("arm_id".into(), id.clone());
