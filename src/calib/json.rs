@@ -38,6 +38,7 @@ pub(crate) fn report_json(r: &Report) -> Value {
         "converged": r.converged,
         "prior_weight": num(r.prior_weight),
         "unidentifiable": r.unidentifiable,
+        "unidentifiable_not_held": r.not_held,
         "null_directions": id.null_directions.iter().map(|d| json!({
             "name": d.name,
             "terms": d.terms.iter().map(|(n, c)| json!({"parameter": n, "coefficient": num(*c)})).collect::<Vec<_>>(),
@@ -123,10 +124,17 @@ pub(crate) fn calibration_file(r: &Report, nominal: &CalibrationFile) -> Calibra
         Y::Sequence(
             r.unidentifiable
                 .iter()
+                .filter(|s| !r.not_held.contains(s))
                 .map(|s| Y::String(s.clone()))
                 .collect(),
         ),
     );
+    if !r.not_held.is_empty() {
+        put(
+            "unidentifiable_not_held",
+            Y::Sequence(r.not_held.iter().map(|s| Y::String(s.clone())).collect()),
+        );
+    }
     put("evaluations", Y::Number(r.total_evaluations.into()));
     put("elapsed_s", f(r.elapsed_s));
     cal.metadata.insert("calibration".into(), Y::Mapping(m));

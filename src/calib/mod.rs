@@ -237,8 +237,13 @@ pub struct Report {
     /// Identifiability of the parameters from the fitted points, at the nominal geometry.
     pub identifiability: Identifiability,
     /// Names of the unidentifiable directions (single parameters or combinations such as
-    /// `r0 + d1`), held at their nominal values.
+    /// `r0 + d1`), held at their nominal values except those in [`Report::not_held`].
     pub unidentifiable: Vec<String>,
+    /// Unidentifiable combinations the result is not held at nominal on: only `ga`, when
+    /// projecting its best individual onto the identifiable subspace would raise E (the
+    /// `a3`/`s3`/`theta_offset3` dependency is not linear), keeps the GA's own values for
+    /// them. The parameters that do not enter the position are always held.
+    pub not_held: Vec<String>,
     /// Indices (into the given points) of the points flagged as outliers.
     pub outliers: Vec<usize>,
     /// Whether the outliers were excluded from the fit.

@@ -43,6 +43,9 @@ struct Fit {
     history: Vec<HistoryPoint>,
     /// Prior weight used (m²), 0 for none.
     ridge: f64,
+    /// Whether every unidentifiable direction is at nominal (false only when the GA's
+    /// best is kept for the combinations, see [`Report::not_held`]).
+    held: bool,
 }
 
 /// How a fit starts.
@@ -155,19 +158,29 @@ fn fit(
             let m = points.len() as f64;
             let cost_ga = g.rms * g.rms * m;
             let cost_proj = sum_sq(&projected, points);
-            let (params, cost) = if cost_proj <= cost_ga * (1.0 + 1e-6) + 1e-24 {
-                (projected, cost_proj)
+            let (params, cost, held) = if cost_proj <= cost_ga * (1.0 + 1e-6) + 1e-24 {
+                (projected, cost_proj, true)
             } else {
                 log::info!(
-                    "GA: holding unidentifiable directions at nominal would raise E from {:.6e} to {:.6e} m; keeping the GA's best",
+                    "GA: holding the unidentifiable combinations at nominal would raise E from {:.6e} to {:.6e} m; keeping the GA's best for them",
                     g.rms,
                     (cost_proj / m).sqrt()
                 );
-                (g.best, cost_ga)
+                // The parameters that do not enter the position at all are still reset:
+                // that leaves every position, and so E, as it was.
+                let mut p = g.best;
+                for i in 0..p.0.len() {
+                    if sub.basis.row(i).iter().all(|&v| v == 0.0) {
+                        p.0[i] = nominal.params.0[i];
+                    }
+                }
+                let cost = sum_sq(&p, points);
+                (p, cost, false)
             };
             return Ok(Fit {
                 params,
                 cost,
+                held,
                 iterations: 0,
                 generations: g.generations,
                 evaluations: g.evaluations,
@@ -178,6 +191,7 @@ fn fit(
         }
     };
     Ok(Fit {
+        held: true,
         ridge,
         params: r.params,
         cost: r.cost,
@@ -421,6 +435,16 @@ pub(crate) fn run(
         elapsed_s: start.elapsed().as_secs_f64(),
         converged: best.converged,
         unidentifiable: ident.names(),
+        not_held: if best.held {
+            Vec::new()
+        } else {
+            ident
+                .null_directions
+                .iter()
+                .filter(|d| d.terms.len() > 1)
+                .map(|d| d.name.clone())
+                .collect()
+        },
         identifiability: ident,
         outliers,
         outliers_excluded: used.len() < m,

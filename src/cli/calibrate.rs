@@ -1,6 +1,6 @@
 //! `armcmm calibrate`: a calibrated geometry from a nominal one and control points.
 
-use super::report_svg;
+use super::{provenance, report_svg};
 use anyhow::{bail, Context};
 use armcmm::calib::{calibrate, Method, Options, Progress, Report, Stage};
 use armcmm::{csv, CalibrationFile, ControlPoint};
@@ -60,24 +60,78 @@ pub struct Args {
     report: Option<PathBuf>,
 }
 
+/// Control points, a name for their source, the source's record for the calibration
+/// file, the damage found in it, and the pairing report (bags).
+pub struct Loaded {
+    pub points: Vec<ControlPoint>,
+    pub source: String,
+    pub input: serde_norway::Value,
+    pub damage: Vec<String>,
+    pub pairing: Option<String>,
+}
+
 /// The control points and a name for their source. Exactly one source must be given.
-pub fn load_points(args: &Args) -> anyhow::Result<(Vec<ControlPoint>, String)> {
+pub fn load_points(args: &Args) -> anyhow::Result<Loaded> {
     let sources = usize::from(args.points.is_some()) + usize::from(args.bag.is_some());
     if sources != 1 {
         bail!("give exactly one source of control points (--points CSV or --bag MCAP)");
     }
     if let Some(path) = &args.bag {
-        let pts = super::points::read_bag_points(path, &args.pairing)?;
-        return Ok((pts, path.display().to_string()));
+        let (points, damage, report) = super::points::read_bag_points_traced(path, &args.pairing)?;
+        return Ok(Loaded {
+            points,
+            source: path.display().to_string(),
+            input: provenance::input("bag", path)?,
+            damage,
+            pairing: Some(report),
+        });
     }
     if let Some(path) = &args.points {
         let f = std::fs::File::open(path)
             .with_context(|| format!("{}: cannot open", path.display()))?;
         let name = path.display().to_string();
-        let pts = csv::read_control_points(std::io::BufReader::new(f), &name)?;
-        return Ok((pts, name));
+        let points = csv::read_control_points(std::io::BufReader::new(f), &name)?;
+        return Ok(Loaded {
+            points,
+            source: name,
+            input: provenance::input("points", path)?,
+            damage: Vec::new(),
+            pairing: None,
+        });
     }
     bail!("no source of control points")
+}
+
+/// The options that change the result, as the calibration file records them.
+fn recorded_options(args: &Args, o: &Options, pairing: bool) -> serde_norway::Mapping {
+    use serde_norway::Value as Y;
+    let mut m = serde_norway::Mapping::new();
+    let f = |x: f64| Y::Number(x.into());
+    m.insert("method".into(), Y::String(o.method.name().into()));
+    m.insert("seed".into(), Y::Number(o.seed.into()));
+    if o.method == Method::Ga {
+        m.insert(
+            "generations".into(),
+            Y::Number((o.generations as u64).into()),
+        );
+        m.insert("population".into(), Y::Number((o.population as u64).into()));
+        m.insert("threshold_m".into(), f(o.threshold));
+    }
+    m.insert("keep_outliers".into(), Y::Bool(o.keep_outliers));
+    m.insert("prior".into(), Y::Bool(o.prior));
+    m.insert("folds".into(), Y::Number((o.folds as u64).into()));
+    if pairing {
+        let p = &args.pairing;
+        m.insert("joint_topic".into(), Y::String(p.joint_topic.clone()));
+        m.insert(
+            "reference_topic".into(),
+            Y::String(p.reference_topic.clone()),
+        );
+        m.insert("window_s".into(), f(p.window));
+        m.insert("speed_limit_rad_s".into(), f(p.speed_limit));
+        m.insert("frame".into(), Y::String(p.frame.clone()));
+    }
+    m
 }
 
 fn options(args: &Args) -> Options {
@@ -127,7 +181,9 @@ fn stage_name(s: Stage) -> String {
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     let nominal = CalibrationFile::read(&args.nominal)?;
-    let (points, source) = load_points(&args)?;
+    let nominal_input = provenance::input("nominal", &args.nominal)?;
+    let loaded = load_points(&args)?;
+    let (points, source) = (&loaded.points, loaded.source.clone());
     let opts = options(&args);
     let bar = progress_bar();
     let mut last_stage = None;
@@ -143,11 +199,36 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
         true
     };
-    let result = calibrate(&nominal, &points, &opts, &mut on_progress);
+    let result = calibrate(&nominal, points, &opts, &mut on_progress);
     bar.finish_and_clear();
     let report = result.with_context(|| format!("calibrating against {source}"))?;
     check_acceptable(&report)?;
-    let cal = report.calibration_file(&nominal);
+    let mut cal = report.calibration_file(&nominal);
+    let arm = cal
+        .metadata
+        .get("arm_id")
+        .and_then(|v| v.as_str())
+        .unwrap_or("the arm")
+        .to_string();
+    if let (Some(p), Some(serde_norway::Value::Mapping(m))) =
+        (&loaded.pairing, cal.metadata.get_mut("calibration"))
+    {
+        m.insert("pairing".into(), p.clone().into());
+    }
+    provenance::record(
+        &mut cal,
+        vec![nominal_input, loaded.input.clone()],
+        recorded_options(&args, &opts, loaded.pairing.is_some()),
+        loaded.damage.clone(),
+        format!(
+            "calibration of {arm} by armcmm {} ({} method, seed {}) from {}, nominal {}",
+            env!("CARGO_PKG_VERSION"),
+            report.method.name(),
+            report.seed,
+            source,
+            args.nominal.display()
+        ),
+    );
     cal.write_atomic(&args.output)?;
     if let Some(path) = &args.report {
         armcmm::calfile::write_atomic(path, report_svg::render(&report).as_bytes())?;
@@ -239,7 +320,19 @@ fn print_summary(r: &Report, source: &str, args: &Args) {
         "  identifiable: rank {} of 24, condition number {:.3}, smallest singular value {:.3e}",
         id.rank, id.condition_number, id.smallest_singular_value
     );
-    println!("  held at nominal: {}", r.unidentifiable.join(", "));
+    let held: Vec<&str> = r
+        .unidentifiable
+        .iter()
+        .filter(|s| !r.not_held.contains(s))
+        .map(String::as_str)
+        .collect();
+    println!("  held at nominal: {}", held.join(", "));
+    if !r.not_held.is_empty() {
+        println!(
+            "  not held at nominal (the GA's values kept): {}",
+            r.not_held.join(", ")
+        );
+    }
     println!("  wrote {}", args.output.display());
     if let Some(p) = &args.report {
         println!("  report {}", p.display());

@@ -10,6 +10,7 @@ mod fk;
 mod node;
 mod paper_table;
 mod points;
+mod provenance;
 mod replay;
 mod report_svg;
 mod simulate;

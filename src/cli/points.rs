@@ -50,12 +50,23 @@ pub fn read_bag_points(
     bag: &std::path::Path,
     args: &BagPairingArgs,
 ) -> anyhow::Result<Vec<armcmm::ControlPoint>> {
+    Ok(read_bag_points_traced(bag, args)?.0)
+}
+
+/// As [`read_bag_points`], with the damage found in the bag (one line each) and the
+/// pairing report.
+pub fn read_bag_points_traced(
+    bag: &std::path::Path,
+    args: &BagPairingArgs,
+) -> anyhow::Result<(Vec<armcmm::ControlPoint>, Vec<String>, String)> {
     let reader = BagReader::open(bag)?;
     let (topics, cfg) = args.config();
     let p = pair_bag(&reader, &topics, &cfg)?;
     eprintln!("{}: {}", bag.display(), p.report);
+    let mut damage = Vec::new();
     for d in &p.scan.damage {
         eprintln!("{}: damage: {d}", bag.display());
+        damage.push(format!("{}: {d}", bag.display()));
     }
     let points = control_points(&p.outcomes);
     if points.is_empty() {
@@ -65,7 +76,7 @@ pub fn read_bag_points(
             p.report
         );
     }
-    Ok(points)
+    Ok((points, damage, p.report.to_string()))
 }
 
 #[derive(clap::Args)]

@@ -29,9 +29,9 @@
 //! # The rules
 //! - Joint states and reference readings are admitted by [`crate::ingest`] (names, sizes,
 //!   finite values, stamps); a joint state's probe position is published with its stamp in
-//!   `base_frame` (and on `/tf` as `probe_frame`). When the joint stream's clock resets
-//!   (a looping bag, a restarted driver), the reference readings' clock is taken to have
-//!   reset with it, and the pairer starts a new timeline.
+//!   `base_frame` (and on `/tf` as `probe_frame`). When one input's clock resets (a
+//!   looping bag, a restarted driver), the other input's clock is taken to have reset
+//!   with it (both come from one session), and the pairer starts a new timeline.
 //! - Admitted reference readings become control points when the arm was still around
 //!   their stamp ([`crate::pairing`]); with `auto_capture` off only the latest one, on
 //!   `~/capture_point`. Every new point asks for the points file to be rewritten.
@@ -237,7 +237,7 @@ pub struct Session {
     refs_in: InputStats,
     throttle: Throttle,
     publish_failures: u64,
-    /// Joint clock resets followed (see [`crate::ingest::CLOCK_RESET_AFTER`]).
+    /// Clock resets followed, of either input (see [`crate::ingest::CLOCK_RESET_AFTER`]).
     clock_resets: u64,
     gather: Gatherer,
     /// Capture requests waiting for their reference reading's verdict (by its stamp).
@@ -360,7 +360,7 @@ impl Session {
         self.gather.report()
     }
 
-    /// Joint clock resets followed so far.
+    /// Clock resets followed so far, of either input.
     pub fn clock_resets(&self) -> u64 {
         self.clock_resets
     }

@@ -105,7 +105,12 @@ pub fn run(o: DemoOptions) -> anyhow::Result<()> {
     }
     let mut round = 0u64;
     'sessions: loop {
-        let start_ns = now_ns() + 500_000_000;
+        // The session's timeline starts now, and every message is stamped with the time it
+        // is published at (what a real arm and tracker stamp): a sample due `t` session
+        // seconds after the start goes out at `start + t / speed`, stamped so, less its
+        // latency. With `--speed` above 1 the arm moves faster, but its stamps keep to the
+        // clock, so a later run against the same node never goes back in time.
+        let start_ns = now_ns();
         let session = Session::new(
             &nominal.params,
             SimConfig {
@@ -132,13 +137,19 @@ pub fn run(o: DemoOptions) -> anyhow::Result<()> {
             o.speed,
             o.rate_hz
         );
-        let wall0 = now_ns();
+        let on_clock = |t_ns: i64| start_ns + ((t_ns - start_ns) as f64 / o.speed) as i64;
         let (mut js_n, mut ref_n) = (0u64, 0u64);
-        for s in session.samples() {
+        for mut s in session.samples() {
             if stop.load(Ordering::Relaxed) {
                 break 'sessions;
             }
-            let due = wall0 + ((s.log_time_ns - start_ns) as f64 / o.speed) as i64;
+            let due = on_clock(s.log_time_ns);
+            let stamp = armcmm::ros::msgs::Time::from_nanos(on_clock(s.stamp_ns))
+                .ok_or_else(|| anyhow!("the system clock is outside the stamps' range"))?;
+            match &mut s.message {
+                SimMessage::Joints(js) => js.header.stamp = stamp,
+                SimMessage::Reference(p) => p.header.stamp = stamp,
+            }
             let wait = due - now_ns();
             if wait > 0 {
                 std::thread::sleep(Duration::from_nanos(wait as u64));

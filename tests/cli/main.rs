@@ -6,3 +6,4 @@ mod support;
 mod calibrate;
 mod fk;
 mod readme;
+mod traceability;

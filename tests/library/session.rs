@@ -746,3 +746,42 @@ fn a_second_demo_run_back_in_time_keeps_its_reference_readings() {
         "every still reading of the second run became a control point"
     );
 }
+
+#[test]
+fn a_reference_clock_reset_takes_the_joint_input_with_it() {
+    let mut h = Harness::new("session-ref-reset", &[]);
+    let q = q_at(3);
+    let p = model::position(&h.session.calibration().params, &q);
+    let xyz = [p.x, p.y, p.z];
+    // An hour of the first timeline: joints, and one still reading among them.
+    let late = T0 + 3600 * S;
+    let t = still(&mut h, late, 20, &q);
+    h.reference_at(late + 100 * MS, "base_link", xyz, MS);
+    still(&mut h, t, 20, &q);
+    h.wait(1.0);
+    assert_eq!(h.session.control_points().len(), 1);
+    // The tracker's readings go back an hour and stay ordered there: the reset is
+    // followed on the reference input at the CLOCK_RESET_AFTER-th of them.
+    let reset = CLOCK_RESET_AFTER as i64;
+    for k in 0..reset {
+        h.reference_at(T0 + k * MS, "base_link", xyz, MS);
+    }
+    let d = h.report();
+    assert_eq!(value(&d, "armcmm: joint_states", "clock_resets"), "1");
+    // The joints on the earlier timeline are then accepted from the first one: none is
+    // rejected as going backward, and a still reading on it pairs with them.
+    let t = still(&mut h, T0 + S, 20, &q);
+    h.reference_at(T0 + S + 100 * MS, "base_link", xyz, MS);
+    still(&mut h, t, 20, &q);
+    h.wait(1.0);
+    let d = h.report();
+    assert_eq!(
+        value(&d, "armcmm: joint_states", "rejected_backward_stamp"),
+        "0"
+    );
+    assert_eq!(
+        h.session.control_points().len(),
+        2,
+        "the reading on the new timeline paired with the joints"
+    );
+}

@@ -26,37 +26,49 @@ fn demo_feeds_the_node_and_calibration_recovers_the_demo_arm() {
             &format!("calibration_file:={}", cal_path.display()),
             "-p",
             "service_mapping:=cyclone",
+            // The demo stamps at publication time: no stamp is ahead of the clock.
+            "-p",
+            "max_stamp_lead:=0.25",
+            // At --speed 20 the arm moves twenty times faster on its stamps' clock: the
+            // stillness test scaled to match (window / 20, speed limit x 20).
+            "-p",
+            "pairing.window:=0.0025",
+            "-p",
+            "pairing.speed_limit:=0.04",
         ],
     );
     std::thread::sleep(Duration::from_millis(500));
-    let mut demo = common::armcmm()
-        .args(["demo", "--nominal"])
-        .arg(common::nominal_path())
-        .args([
-            "--poses", "25", "--rate", "200", "--speed", "20", "--seed", "8", "--truth",
-        ])
-        .arg(&truth_path)
-        .env("ROS_DOMAIN_ID", domain.to_string())
-        .stdout(Stdio::null())
-        .stderr(std::fs::File::create(dir.join("demo.log")).unwrap())
-        .spawn()
-        .unwrap();
-    let t0 = Instant::now();
-    let status = loop {
-        if let Some(s) = demo.try_wait().unwrap() {
-            break s;
-        }
+    // Two runs, one after the other: the second's stamps follow the first's on the clock.
+    for seed in ["8", "9"] {
+        let mut demo = common::armcmm()
+            .args(["demo", "--nominal"])
+            .arg(common::nominal_path())
+            .args([
+                "--poses", "25", "--rate", "200", "--speed", "20", "--seed", seed, "--truth",
+            ])
+            .arg(&truth_path)
+            .env("ROS_DOMAIN_ID", domain.to_string())
+            .stdout(Stdio::null())
+            .stderr(std::fs::File::create(dir.join("demo.log")).unwrap())
+            .spawn()
+            .unwrap();
+        let t0 = Instant::now();
+        let status = loop {
+            if let Some(s) = demo.try_wait().unwrap() {
+                break s;
+            }
+            assert!(
+                t0.elapsed() < Duration::from_secs(60),
+                "demo did not finish"
+            );
+            std::thread::sleep(Duration::from_millis(50));
+        };
         assert!(
-            t0.elapsed() < Duration::from_secs(60),
-            "demo did not finish"
+            status.success(),
+            "{}",
+            std::fs::read_to_string(dir.join("demo.log")).unwrap()
         );
-        std::thread::sleep(Duration::from_millis(50));
-    };
-    assert!(
-        status.success(),
-        "{}",
-        std::fs::read_to_string(dir.join("demo.log")).unwrap()
-    );
+    }
     let scenario = serde_json::json!({
         "domain": domain, "ns": "/", "node": "armcmm",
         "steps": [
@@ -72,9 +84,19 @@ fn demo_feeds_the_node_and_calibration_recovers_the_demo_arm() {
     let refs = &res["diagnostics"][0]["armcmm: reference_point"]["values"];
     let paired: usize = refs["paired"].as_str().unwrap().parse().unwrap();
     assert!(
-        paired >= 24,
-        "the demo's still readings became control points: {refs}"
+        paired >= 48,
+        "both runs' still readings became control points: {refs}"
     );
+    let joints = &res["diagnostics"][0]["armcmm: joint_states"]["values"];
+    for (what, v) in [("joint_states", joints), ("reference_point", refs)] {
+        for key in ["rejected_backward_stamp", "rejected_future_stamp"] {
+            assert!(
+                v[key].is_null() || v[key] == "0",
+                "{what}: {key} = {}: {v}",
+                v[key]
+            );
+        }
+    }
     let r = &res["calls"][0];
     assert_eq!(r["success"], true, "{r}\n{log}");
     let truth = CalibrationFile::read(&truth_path).unwrap();

@@ -112,11 +112,18 @@ impl Session {
     }
 
     pub(super) fn on_reference(&mut self, now: Time, p: &PointStamped) {
+        let resets = self.refs.stamps.resets;
         match self
             .refs
             .check_at(p, self.stamp_clock(now), self.cfg.max_stamp_lead)
         {
             Ok((stamp, point)) => {
+                if self.refs.stamps.resets != resets {
+                    // The joint encoders' clock is the same session's: it went back too.
+                    self.clock_resets += 1;
+                    self.gather.restart_timeline();
+                    self.joints.stamps.restart();
+                }
                 self.refs_in.accept(secs(now), stamp.as_secs_f64());
                 let r = ReferenceSample {
                     stamp_ns: stamp.to_nanos(),
