@@ -42,6 +42,30 @@ pub fn default_search_range() -> [f64; N_PARAMS] {
     })
 }
 
+/// Largest length (m) a parameter of an arm CMM may plausibly have.
+pub const PLAUSIBLE_LENGTH: f64 = 5.0;
+
+/// Why a geometry is implausible for an arm CMM (a length over [`PLAUSIBLE_LENGTH`], an
+/// angle over 2π: typically a file in millimetres or degrees), or None.
+pub fn implausible(p: &Params) -> Option<String> {
+    for (i, (&v, name)) in p.0.iter().zip(PARAM_NAMES.iter()).enumerate() {
+        match ParamKind::of(i) {
+            ParamKind::Length if v.abs() > PLAUSIBLE_LENGTH => {
+                return Some(format!(
+                    "`{name}` is {v} m, more than {PLAUSIBLE_LENGTH} m: lengths are in metres (millimetres?)"
+                ))
+            }
+            ParamKind::Angle if v.abs() > std::f64::consts::TAU => {
+                return Some(format!(
+                    "`{name}` is {v} rad, more than 2π: angles are in radians (degrees?)"
+                ))
+            }
+            _ => {}
+        }
+    }
+    None
+}
+
 impl CalibrationFile {
     /// A file holding `params` with default search ranges and no metadata.
     pub fn new(params: Params) -> Self {
@@ -62,7 +86,11 @@ impl CalibrationFile {
     /// Reads and validates a file.
     pub fn read(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+        let text = String::from_utf8(bytes).map_err(|_| Error::CalibrationFile {
+            path: path.to_path_buf(),
+            message: "not a text file (not UTF-8): expected a calibration file (YAML)".into(),
+        })?;
         Self::parse(&text, path)
     }
 
@@ -85,7 +113,10 @@ impl CalibrationFile {
         let mut metadata = BTreeMap::new();
         for (k, v) in root {
             let Value::String(key) = k else {
-                return Err(err(format!("top-level key {k:?} is not a string")));
+                return Err(err(format!(
+                    "top-level key {} is not a string",
+                    yaml_text(&k)
+                )));
             };
             match key.as_str() {
                 "parameters" => params = Some(named_values(&v, "parameters", &err)?),
@@ -186,7 +217,10 @@ fn named_values(
     let mut out = BTreeMap::new();
     for (k, v) in m {
         let Value::String(name) = k else {
-            return Err(err(format!("{section}: key {k:?} is not a parameter name")));
+            return Err(err(format!(
+                "{section}: key {} is not a parameter name",
+                yaml_text(k)
+            )));
         };
         if !PARAM_NAMES.contains(&name.as_str()) {
             return Err(err(format!(
@@ -198,7 +232,12 @@ fn named_values(
             Value::Number(n) => n.as_f64(),
             _ => None,
         }
-        .ok_or_else(|| err(format!("{section}: `{name}` is not a number ({v:?})")))?;
+        .ok_or_else(|| {
+            err(format!(
+                "{section}: `{name}` is not a number ({})",
+                yaml_text(v)
+            ))
+        })?;
         if !x.is_finite() {
             return Err(err(format!("{section}: `{name}` is not finite ({x})")));
         }

@@ -13,17 +13,48 @@ fn secs(ns: u64) -> f64 {
     ns as f64 * 1e-9
 }
 
-/// `sec.nanosec` exactly.
+/// A time in ns since the epoch as a UTC date and time, to the nanosecond
+/// (`2026-01-01T00:00:00.000300000Z`).
 fn stamp(ns: u64) -> String {
-    format!("{}.{:09} s", ns / 1_000_000_000, ns % 1_000_000_000)
+    let secs = ns / 1_000_000_000;
+    let (days, rem) = (secs / 86_400, secs % 86_400);
+    // Civil date from days since 1970-01-01 (proleptic Gregorian).
+    let z = days as i64 + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!(
+        "{y:04}-{m:02}-{d:02}T{:02}:{:02}:{:02}.{:09}Z",
+        rem / 3600,
+        rem % 3600 / 60,
+        rem % 60,
+        ns % 1_000_000_000
+    )
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
+    use std::fmt::Write as _;
     let bag = BagReader::open(&args.bag)?;
     let (channels, report) = bag.channels()?;
+    let total: u64 = channels.iter().map(|c| c.messages).sum();
+    if total == 0 && !report.damage.is_empty() {
+        anyhow::bail!(
+            "{}: no message could be read ({}); expected a readable rosbag2 MCAP file",
+            args.bag.display(),
+            report.damage[0]
+        );
+    }
+    let mut out = String::new();
+    macro_rules! println {
+        ($($t:tt)*) => { let _ = writeln!(out, $($t)*); };
+    }
     println!("file:      {} ({} bytes)", args.bag.display(), bag.len());
     println!("profile:   {}", bag.profile());
-    let total: u64 = channels.iter().map(|c| c.messages).sum();
     let start = channels.iter().map(|c| c.first_log_ns).min();
     let end = channels.iter().map(|c| c.last_log_ns).max();
     println!("messages:  {total}");
@@ -61,5 +92,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             println!("  {d}");
         }
     }
+    print!("{out}");
     Ok(())
 }

@@ -3,7 +3,7 @@
 use super::{provenance, report_svg};
 use anyhow::{bail, Context};
 use armcmm::calib::{calibrate, Method, Options, Progress, Report, Stage};
-use armcmm::{csv, CalibrationFile, ControlPoint};
+use armcmm::{csv, ControlPoint};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -31,14 +31,17 @@ pub struct Args {
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// GA: largest number of generations T_max.
-    #[arg(long)]
-    generations: Option<usize>,
+    #[arg(long, allow_hyphen_values = true, value_parser = super::at_least_one,
+          default_value_t = Options::default().generations)]
+    generations: usize,
     /// GA: population size n.
-    #[arg(long)]
-    population: Option<usize>,
+    #[arg(long, allow_hyphen_values = true, value_parser = super::at_least_one,
+          default_value_t = Options::default().population)]
+    population: usize,
     /// GA: stop threshold epsilon on the RMS error (m).
-    #[arg(long)]
-    threshold: Option<f64>,
+    #[arg(long, allow_hyphen_values = true, value_parser = super::positive,
+          default_value_t = Options::default().threshold)]
+    threshold: f64,
     /// Keep points flagged as outliers in the fit (they are still reported).
     #[arg(long)]
     keep_outliers: bool,
@@ -46,8 +49,9 @@ pub struct Args {
     #[arg(long)]
     no_prior: bool,
     /// Cross-validation folds (k = min(points, folds)); 0 disables.
-    #[arg(long)]
-    folds: Option<usize>,
+    #[arg(long, allow_hyphen_values = true, value_parser = super::whole,
+          default_value_t = Options::default().folds)]
+    folds: usize,
     /// Where to write the calibrated file (atomically; never written if the calibration
     /// fails or is worse than the nominal geometry).
     #[arg(long)]
@@ -135,26 +139,17 @@ fn recorded_options(args: &Args, o: &Options, pairing: bool) -> serde_norway::Ma
 }
 
 fn options(args: &Args) -> Options {
-    let mut o = Options {
+    Options {
         method: args.method,
         seed: args.seed,
         keep_outliers: args.keep_outliers,
         prior: !args.no_prior,
+        generations: args.generations,
+        population: args.population,
+        threshold: args.threshold,
+        folds: args.folds,
         ..Options::default()
-    };
-    if let Some(g) = args.generations {
-        o.generations = g;
     }
-    if let Some(n) = args.population {
-        o.population = n;
-    }
-    if let Some(t) = args.threshold {
-        o.threshold = t;
-    }
-    if let Some(k) = args.folds {
-        o.folds = k;
-    }
-    o
 }
 
 /// A progress bar on a terminal, hidden otherwise.
@@ -180,7 +175,11 @@ fn stage_name(s: Stage) -> String {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let nominal = CalibrationFile::read(&args.nominal)?;
+    super::check_writable(&args.output, "--output")?;
+    if let Some(p) = &args.report {
+        super::check_writable(p, "--report")?;
+    }
+    let nominal = super::read_geometry(&args.nominal, "--nominal")?;
     let nominal_input = provenance::input("nominal", &args.nominal)?;
     let loaded = load_points(&args)?;
     let (points, source) = (&loaded.points, loaded.source.clone());

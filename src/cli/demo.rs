@@ -4,9 +4,10 @@ use std::path::PathBuf;
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// Nominal geometry; the simulated arm deviates from it by manufacturing errors.
-    #[arg(long, default_value = "bags/nominal.yaml")]
-    nominal: PathBuf,
+    /// Nominal geometry; the simulated arm deviates from it by manufacturing errors
+    /// [default: bags/nominal.yaml, relative to the working directory].
+    #[arg(long)]
+    nominal: Option<PathBuf>,
     /// Session seed (poses, noise, outliers).
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -19,7 +20,9 @@ pub struct Args {
     /// joint_states rate (Hz).
     #[arg(long, default_value_t = 500.0)]
     rate: f64,
-    /// Real-time factor (2 = twice as fast).
+    /// Real-time factor (2 = twice as fast). Messages are stamped when published, so the
+    /// arm moves that much faster on the clock: a node pairing its readings needs
+    /// `pairing.window` divided and `pairing.speed_limit` multiplied by the factor.
     #[arg(long, default_value_t = 1.0)]
     speed: f64,
     /// Run sessions one after another until interrupted.
@@ -38,8 +41,19 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
+    use anyhow::Context as _;
+    let nominal = a
+        .nominal
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("bags/nominal.yaml"));
+    super::read_geometry(&nominal, "--nominal").with_context(|| {
+        format!(
+            "demo needs a nominal geometry ({})",
+            super::default_note(&nominal, "--nominal", a.nominal.is_some())
+        )
+    })?;
     crate::node::demo::run(crate::node::demo::DemoOptions {
-        nominal: a.nominal,
+        nominal,
         seed: a.seed,
         geometry_seed: a.geometry_seed,
         poses: a.poses,

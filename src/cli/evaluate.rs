@@ -3,7 +3,7 @@
 //! simulated session, against the true geometry.
 
 use super::points::{read_bag_points, BagPairingArgs};
-use armcmm::{model, CalibrationFile};
+use armcmm::model;
 use std::path::PathBuf;
 
 #[derive(clap::Args)]
@@ -19,7 +19,7 @@ pub struct Args {
     truth: Option<PathBuf>,
     /// Distance from the model (m) beyond which a reading counts as a gross error and is
     /// left out of the robust RMS.
-    #[arg(long, default_value_t = 0.3e-3)]
+    #[arg(long, default_value_t = 0.3e-3, allow_hyphen_values = true, value_parser = super::positive)]
     gross: f64,
     /// Print one JSON object.
     #[arg(long)]
@@ -46,8 +46,12 @@ fn median(v: &[f64]) -> f64 {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let cal = CalibrationFile::read(&args.params)?;
-    let truth = args.truth.as_ref().map(CalibrationFile::read).transpose()?;
+    let cal = super::read_geometry(&args.params, "--params")?;
+    let truth = args
+        .truth
+        .as_ref()
+        .map(|t| super::read_geometry(t, "--truth"))
+        .transpose()?;
     let points = read_bag_points(&args.bag, &args.pairing)?;
     let d_ref: Vec<f64> = points
         .iter()

@@ -1,7 +1,7 @@
 //! `armcmm fk`: probe positions for joint readings.
 
 use anyhow::Context;
-use armcmm::{csv, model, CalibrationFile};
+use armcmm::{csv, model};
 use std::io::{BufRead, BufWriter, Write};
 use std::path::PathBuf;
 
@@ -15,7 +15,7 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let cal = CalibrationFile::read(&args.params)?;
+    let cal = super::read_geometry(&args.params, "--params")?;
     let (reader, name): (Box<dyn BufRead>, String) = match &args.joints {
         Some(p) => (
             Box::new(std::io::BufReader::new(

@@ -17,6 +17,8 @@ mod simulate;
 mod urdf;
 
 use clap::{Parser, Subcommand};
+use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// Calibration and coordinates for articulated-arm CMMs (metres, radians).
 #[derive(Parser)]
@@ -24,6 +26,90 @@ use clap::{Parser, Subcommand};
 struct Cli {
     #[command(subcommand)]
     command: Command,
+    /// Accept a geometry with lengths over 5 m or angles over 2π (normally refused as a
+    /// file in millimetres or degrees).
+    #[arg(long, global = true)]
+    allow_implausible_geometry: bool,
+}
+
+static ALLOW_IMPLAUSIBLE: AtomicBool = AtomicBool::new(false);
+
+/// Reads a geometry (calibration or nominal file) given with `flag`, refusing one that is
+/// implausible for an arm unless `--allow-implausible-geometry` is given.
+pub fn read_geometry(path: &Path, flag: &str) -> anyhow::Result<armcmm::CalibrationFile> {
+    let cal = armcmm::CalibrationFile::read(path)?;
+    if let Some(why) = armcmm::calfile::implausible(&cal.params) {
+        if ALLOW_IMPLAUSIBLE.load(Ordering::Relaxed) {
+            log::warn!("{} ({flag}): implausible geometry: {why}", path.display());
+        } else {
+            anyhow::bail!(
+                "{} ({flag}): implausible geometry for an arm: {why}; give --allow-implausible-geometry to use it anyway",
+                path.display()
+            );
+        }
+    }
+    Ok(cal)
+}
+
+/// A default path that is relative: said so when it cannot be read, since it is read
+/// from the working directory.
+pub fn default_note(path: &Path, flag: &str, given: bool) -> String {
+    if given {
+        format!("{flag} {}", path.display())
+    } else {
+        let cwd = std::env::current_dir()
+            .map(|d| d.display().to_string())
+            .unwrap_or_else(|_| "?".into());
+        format!(
+            "{flag} was not given; its default {} is relative to the working directory {cwd}: give {flag} FILE",
+            path.display()
+        )
+    }
+}
+
+/// Checks before any long work that `path` can be written: its directory exists.
+pub fn check_writable(path: &Path, flag: &str) -> anyhow::Result<()> {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    if !dir.is_dir() {
+        anyhow::bail!(
+            "{flag} {}: directory {} does not exist; expected a file in an existing directory",
+            path.display(),
+            dir.display()
+        );
+    }
+    if path.is_dir() {
+        anyhow::bail!(
+            "{flag} {}: is a directory; expected a file name",
+            path.display()
+        );
+    }
+    Ok(())
+}
+
+/// A whole number of at least 1 (for counts such as generations and points).
+pub fn at_least_one(s: &str) -> Result<usize, String> {
+    match s.trim().parse::<usize>() {
+        Ok(n) if n >= 1 => Ok(n),
+        _ => Err("expected a whole number of at least 1".into()),
+    }
+}
+
+/// A whole number, 0 or more.
+pub fn whole(s: &str) -> Result<usize, String> {
+    s.trim()
+        .parse::<usize>()
+        .map_err(|_| "expected a whole number, 0 or more".into())
+}
+
+/// A finite number greater than 0.
+pub fn positive(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        _ => Err("expected a number greater than 0".into()),
+    }
 }
 
 #[derive(Subcommand)]
@@ -56,7 +142,19 @@ enum Command {
 
 /// Parses the command line and runs the subcommand.
 pub fn run() -> anyhow::Result<()> {
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) if !e.use_stderr() => e.exit(),
+        Err(e) => {
+            // One line: clap's first, without its `error: ` prefix; exit status 2 (usage).
+            let text = e.render().to_string();
+            let first = text.lines().next().unwrap_or("bad command line");
+            let first = first.strip_prefix("error: ").unwrap_or(first);
+            eprintln!("armcmm: error: {first} (see --help)");
+            std::process::exit(2);
+        }
+    };
+    ALLOW_IMPLAUSIBLE.store(cli.allow_implausible_geometry, Ordering::Relaxed);
     match cli.command {
         Command::Fk(args) => fk::run(args),
         Command::Simulate(args) => simulate::run(args),

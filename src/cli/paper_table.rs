@@ -19,19 +19,19 @@ use std::time::Instant;
 #[derive(clap::Args)]
 pub struct Args {
     /// Nominal geometry (its search ranges bound the truth's errors and the GA).
-    #[arg(long, default_value = "bags/nominal.yaml")]
-    nominal: PathBuf,
+    #[arg(long)]
+    nominal: Option<PathBuf>,
     /// Seed of the simulation and of the GA.
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// GA generations (the paper's table goes to 40000).
-    #[arg(long, default_value_t = 40_000)]
+    #[arg(long, default_value_t = 40_000, allow_hyphen_values = true, value_parser = super::at_least_one)]
     generations: usize,
     /// GA population size n.
-    #[arg(long, default_value_t = 100)]
+    #[arg(long, default_value_t = 100, allow_hyphen_values = true, value_parser = super::at_least_one)]
     population: usize,
-    /// Number of control points (the paper: 10).
-    #[arg(long, default_value_t = 10)]
+    /// Number of control points (the paper: 10; at least 7).
+    #[arg(long, default_value_t = 10, allow_hyphen_values = true, value_parser = super::at_least_one)]
     points: usize,
     /// The truth's errors, as a fraction of each search half-width (0.5: about 1 mm and
     /// 0.5 degree with the default ranges, a realistic manufacturing error).
@@ -44,6 +44,14 @@ pub struct Args {
     #[arg(long, default_value_t = 0.25)]
     range_scale: f64,
 }
+
+/// The nominal geometry read when `--nominal` is not given (relative to the working
+/// directory: the repository's shipped arm).
+const DEFAULT_NOMINAL: &str = "bags/nominal.yaml";
+
+/// Fewest control points the table is computed for: 3 m equations above the 18
+/// identifiable combinations, with one point left out in cross-validation.
+const MIN_POINTS: usize = 7;
 
 /// The paper's Table 1: (noisy, generation, best E in mm); generation 22529 is where the
 /// noise-free run reached epsilon = 0.02 mm.
@@ -157,11 +165,34 @@ fn run_ga(nominal: &CalibrationFile, sim: &Simulation, args: &Args) -> anyhow::R
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let mut nominal = CalibrationFile::read(&args.nominal)
-        .with_context(|| "paper-table needs a nominal geometry (--nominal)")?;
-    if !(args.range_scale > 0.0 && args.range_scale.is_finite()) {
-        anyhow::bail!("--range-scale must be positive");
+    if args.points < MIN_POINTS {
+        anyhow::bail!(
+            "--points {}: expected at least {MIN_POINTS} control points (3 equations each for the 18 identifiable combinations, with one left out for cross-validation)",
+            args.points
+        );
     }
+    if !(args.range_scale > 0.0 && args.range_scale.is_finite()) {
+        anyhow::bail!(
+            "--range-scale {}: expected a number greater than 0",
+            args.range_scale
+        );
+    }
+    if !(args.error_fraction >= 0.0 && args.error_fraction.is_finite()) {
+        anyhow::bail!(
+            "--error-fraction {}: expected a number, 0 or more",
+            args.error_fraction
+        );
+    }
+    let path = args
+        .nominal
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(DEFAULT_NOMINAL));
+    let mut nominal = super::read_geometry(&path, "--nominal").with_context(|| {
+        format!(
+            "paper-table needs a nominal geometry ({})",
+            super::default_note(&path, "--nominal", args.nominal.is_some())
+        )
+    })?;
     for r in nominal.search_range.iter_mut() {
         *r *= args.range_scale;
     }

@@ -3,7 +3,6 @@
 
 use armcmm::bag::{BagReader, BagWriteOptions, BagWriter};
 use armcmm::replay::{replay, PROBE_TOPIC, REPLAY_ZSTD_LEVEL};
-use armcmm::CalibrationFile;
 use std::path::PathBuf;
 
 #[derive(clap::Args)]
@@ -31,7 +30,7 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let cal = CalibrationFile::read(&args.params)?;
+    let cal = super::read_geometry(&args.params, "--params")?;
     let bag = BagReader::open(&args.bag)?;
     let t0 = std::time::Instant::now();
     let (summary, written) = match &args.output {

@@ -61,7 +61,7 @@ pub fn truth_path(bag: &Path) -> PathBuf {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let nominal = CalibrationFile::read(&args.nominal)?;
+    let nominal = super::read_geometry(&args.nominal, "--nominal")?;
     let cfg = SimConfig {
         seed: args.seed,
         geometry_seed: args.geometry_seed,

@@ -3,7 +3,6 @@
 use armcmm::live::config;
 use armcmm::ros::args::ParamValue;
 use armcmm::urdf::{to_urdf, UrdfNames};
-use armcmm::CalibrationFile;
 use std::io::Write;
 use std::path::PathBuf;
 
@@ -43,7 +42,7 @@ fn default_string(name: &str) -> String {
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
-    let cal = CalibrationFile::read(&a.params)?;
+    let cal = super::read_geometry(&a.params, "--params")?;
     let joint_names = a.joint_names.unwrap_or_else(|| {
         match config::declared()
             .into_iter()

@@ -79,7 +79,9 @@ pub fn check_arm_id(
     let found = cal.metadata.get("arm_id").map(|v| match v {
         serde_norway::Value::String(s) => s.clone(),
         serde_norway::Value::Number(n) => n.to_string(),
-        other => format!("{other:?}"),
+        other => serde_norway::to_string(other)
+            .map(|s| s.trim().to_string())
+            .unwrap_or_default(),
     });
     match found {
         Some(f) if f == arm_id => Ok(()),
@@ -160,12 +162,34 @@ pub fn coerce(name: &str, default: &ParamValue, v: &ParamValue) -> Result<ParamV
         (a, b) if std::mem::discriminant(a) == std::mem::discriminant(b) => b.clone(),
         _ => {
             return Err(Error::Invalid(format!(
-                "parameter `{name}`: expected a {}, got a {} ({v:?})",
+                "parameter `{name}`: expected a {}, got a {} ({})",
                 default.type_name(),
-                v.type_name()
+                v.type_name(),
+                shown(Some(v))
             )))
         }
     })
+}
+
+/// A parameter value as it is written on a command line (`-p name:=value`), or
+/// `nothing`.
+fn shown(v: Option<&ParamValue>) -> std::string::String {
+    use ParamValue::*;
+    fn list<T: std::fmt::Display>(a: &[T]) -> std::string::String {
+        let items: Vec<std::string::String> = a.iter().map(|x| x.to_string()).collect();
+        format!("[{}]", items.join(", "))
+    }
+    match v {
+        None => "nothing".into(),
+        Some(Bool(b)) => b.to_string(),
+        Some(Integer(i)) => i.to_string(),
+        Some(Double(d)) => d.to_string(),
+        Some(String(s)) => format!("`{s}`"),
+        Some(BoolArray(a)) => list(a),
+        Some(IntegerArray(a)) => list(a),
+        Some(DoubleArray(a)) => list(a),
+        Some(StringArray(a)) => list(a),
+    }
 }
 
 fn get<'a>(params: &'a [(&'static str, ParamValue)], name: &str) -> Option<&'a ParamValue> {
@@ -176,7 +200,8 @@ fn string(params: &[(&'static str, ParamValue)], name: &str) -> Result<String> {
     match get(params, name) {
         Some(ParamValue::String(s)) => Ok(s.clone()),
         other => Err(Error::Invalid(format!(
-            "parameter `{name}`: expected a string, got {other:?}"
+            "parameter `{name}`: expected a string, got {}",
+            shown(other)
         ))),
     }
 }
@@ -185,7 +210,8 @@ fn boolean(params: &[(&'static str, ParamValue)], name: &str) -> Result<bool> {
     match get(params, name) {
         Some(ParamValue::Bool(b)) => Ok(*b),
         other => Err(Error::Invalid(format!(
-            "parameter `{name}`: expected a bool, got {other:?}"
+            "parameter `{name}`: expected a bool, got {}",
+            shown(other)
         ))),
     }
 }
@@ -194,8 +220,8 @@ fn positive(params: &[(&'static str, ParamValue)], name: &str) -> Result<f64> {
     match get(params, name).and_then(ParamValue::as_f64) {
         Some(v) if v.is_finite() && v > 0.0 => Ok(v),
         _ => Err(Error::Invalid(format!(
-            "parameter `{name}`: expected a positive number, got {:?}",
-            get(params, name)
+            "parameter `{name}`: expected a positive number, got {}",
+            shown(get(params, name))
         ))),
     }
 }
@@ -216,7 +242,8 @@ impl NodeConfig {
             Some(ParamValue::StringArray(a)) => a.clone(),
             other => {
                 return Err(Error::Invalid(format!(
-                    "parameter `joint_names`: expected a string array, got {other:?}"
+                    "parameter `joint_names`: expected a string array, got {}",
+                    shown(other)
                 )))
             }
         };
@@ -256,7 +283,8 @@ impl NodeConfig {
             Some(ParamValue::Integer(i)) if *i >= 0 => *i as u64,
             other => {
                 return Err(Error::Invalid(format!(
-                    "parameter `calibration.seed`: expected a non-negative integer, got {other:?}"
+                    "parameter `calibration.seed`: expected a non-negative integer, got {}",
+                    shown(other)
                 )))
             }
         };
@@ -283,7 +311,8 @@ impl NodeConfig {
                 Some(v) if v.is_finite() && v > 0.0 => v,
                 other => {
                     return Err(Error::Invalid(format!(
-                        "parameter `max_stamp_lead`: expected 0 (off) or a positive number of seconds, got {other:?}"
+                        "parameter `max_stamp_lead`: expected 0 (off) or a positive number of seconds, got {}",
+                        other.map_or("nothing".into(), |v| v.to_string())
                     )))
                 }
             },

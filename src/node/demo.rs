@@ -163,7 +163,13 @@ pub fn run(o: DemoOptions) -> anyhow::Result<()> {
                 }
                 SimMessage::Reference(p) => {
                     ref_n += 1;
-                    log::info!("reference reading {ref_n} ({:?})", s.reference.map(|r| r.0));
+                    let kind = match s.reference.map(|r| r.0) {
+                        Some(armcmm::sim::ReadingKind::Still) => "at a still pose",
+                        Some(armcmm::sim::ReadingKind::Outlier) => "at a still pose, a gross error",
+                        Some(armcmm::sim::ReadingKind::Moving) => "while moving",
+                        None => "unplanned",
+                    };
+                    log::info!("reference reading {ref_n} ({kind})");
                     if ref_pub.publish(p).is_err() {
                         log::warn!("reference_point: publish failed");
                     }

@@ -4,6 +4,7 @@
 mod support;
 
 mod calibrate;
+mod errors;
 mod fk;
 mod readme;
 mod traceability;

@@ -63,10 +63,12 @@ fn demo_feeds_the_node_and_calibration_recovers_the_demo_arm() {
             );
             std::thread::sleep(Duration::from_millis(50));
         };
+        let log = std::fs::read_to_string(dir.join("demo.log")).unwrap();
+        assert!(status.success(), "{log}");
+        assert!(log.contains("reference reading 1 ("), "{log}");
         assert!(
-            status.success(),
-            "{}",
-            std::fs::read_to_string(dir.join("demo.log")).unwrap()
+            !log.contains("Some("),
+            "no Rust debug text in the log: {log}"
         );
     }
     let scenario = serde_json::json!({

@@ -90,6 +90,11 @@ impl Rig {
             &[
                 "-p",
                 &format!("calibration_file:={}", cal.display()),
+                // The demo runs at --speed 20 on the clock: stillness judged to match.
+                "-p",
+                "pairing.window:=0.0025",
+                "-p",
+                "pairing.speed_limit:=0.04",
                 "--enclave",
                 NODE,
             ],

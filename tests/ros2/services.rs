@@ -63,7 +63,15 @@ fn demo_then_rclpy_calibrate_recovers_the_demo_arm() {
     let node = start_node(
         &dir,
         domain,
-        &["-p", &format!("calibration_file:={}", cal_path.display())],
+        &[
+            "-p",
+            &format!("calibration_file:={}", cal_path.display()),
+            // The demo runs at --speed 20 on the clock: stillness judged to match.
+            "-p",
+            "pairing.window:=0.0025",
+            "-p",
+            "pairing.speed_limit:=0.04",
+        ],
     );
     let poses = 40;
     std::thread::sleep(Duration::from_millis(500));
