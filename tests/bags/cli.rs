@@ -107,7 +107,7 @@ fn bag_info_lists_topics_types_counts_and_span() {
         "{line}"
     );
     assert!(
-        s.contains("time span: 1767225600.000300000 s") && s.contains("damage:    none"),
+        s.contains("time span: 2026-01-01T00:00:00.000300000Z ..") && s.contains("damage:    none"),
         "{s}"
     );
 }
