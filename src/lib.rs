@@ -20,6 +20,7 @@ pub mod bag;
 pub mod calfile;
 pub mod calib;
 pub mod csv;
+pub mod defaults;
 pub mod error;
 pub mod ingest;
 pub mod live;

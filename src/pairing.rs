@@ -1,28 +1,32 @@
 //! Pairing: a reference point (a laser tracker's reading of the probe tip) becomes a
 //! [`ControlPoint`] with the joint readings interpolated at its stamp, but only if the arm
-//! was still around that stamp. Readings that cannot be paired are counted by reason,
-//! never silently dropped.
+//! was still around that stamp. Readings that cannot be paired are counted by reason
+//! ([`Unpaired`]), never silently dropped.
 //!
-//! Streaming and DDS-free: the same [`Pairer`] serves a recorded bag (feed the messages in
+//! The pairer takes samples, not messages: messages become samples in [`crate::ingest`]
+//! (names, frames, finite values, stamps), whose refusals the [`PairingReport`] also
+//! counts when a recording is paired.
+//!
+//! Streaming and DDS-free: the same [`Pairer`] serves a recorded bag (feed the samples in
 //! log-time order, then [`Pairer::finish`]) and a live node (feed samples as they arrive;
 //! call [`Pairer::expire`] with the current time to settle references whose joint data
 //! will not come). Times are nanoseconds on the stamps' clock; angles rad; lengths m.
 //!
 //! A reference at stamp `t` is judged on the joint samples in `[t - window, t + window]`:
 //! - there must be a sample at or before `t` and one at or after `t` in that interval
-//!   (else [`Rejection::NoJointData`]);
+//!   (else [`Unpaired::NoJointData`]);
 //! - the arm's speed there, per joint `(max - min) / (t_last - t_first)` over those
 //!   samples (angles unwrapped), must not exceed `speed_limit` on any joint (else
-//!   [`Rejection::ArmMoving`]). This is conservative: any motion in the window counts.
+//!   [`Unpaired::ArmMoving`]). This is conservative: any motion in the window counts.
 //!   Encoder noise adds about `noise_range / (2 window)`; keep the limit well above that.
 //!
 //! The joints of the control point are linearly interpolated at `t` between the two
 //! samples that bracket it (angles unwrapped across ±pi).
 
 use crate::error::{Error, Result};
+use crate::ingest::{Counts, Reject};
 use crate::observation::ControlPoint;
-use crate::params::{Joints, JOINT_NAMES, N_JOINTS};
-use crate::ros::msgs::{JointState, PointStamped};
+use crate::params::{Joints, N_JOINTS};
 use nalgebra::Vector3;
 use std::collections::VecDeque;
 use std::f64::consts::PI;
@@ -36,29 +40,21 @@ pub struct PairingConfig {
     /// Largest joint speed at which the arm still counts as still (rad/s).
     pub speed_limit: f64,
     /// How much joint history to keep behind the newest sample (s). References older than
-    /// that are rejected as [`Rejection::Expired`].
+    /// that are rejected as [`Unpaired::Expired`].
     pub history: f64,
     /// Hard cap on buffered joint samples (memory bound for a live node).
     pub max_samples: usize,
-    /// The frame references must be in (`None`: any frame).
-    pub frame: Option<String>,
 }
 
-/// Default half-window: 50 ms.
-pub const DEFAULT_WINDOW: f64 = 0.05;
-/// Default speed limit: 0.002 rad/s (2.4 mm/s at 1.2 m reach).
-pub const DEFAULT_SPEED_LIMIT: f64 = 0.002;
-/// Default base frame of reference points.
-pub const DEFAULT_FRAME: &str = "base_link";
-
 impl Default for PairingConfig {
+    /// The limits of [`crate::defaults`].
     fn default() -> Self {
+        use crate::defaults as d;
         PairingConfig {
-            window: DEFAULT_WINDOW,
-            speed_limit: DEFAULT_SPEED_LIMIT,
-            history: 10.0,
-            max_samples: 100_000,
-            frame: Some(DEFAULT_FRAME.to_string()),
+            window: d::PAIRING_WINDOW,
+            speed_limit: d::PAIRING_SPEED_LIMIT,
+            history: d::PAIRING_HISTORY,
+            max_samples: d::PAIRING_MAX_SAMPLES,
         }
     }
 }
@@ -92,7 +88,7 @@ impl PairingConfig {
     }
 }
 
-/// One joint reading: stamp (ns) and the six encoder values (rad, [`JOINT_NAMES`] order).
+/// One joint reading: stamp (ns) and the six encoder values (rad, model order).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct JointSample {
     pub stamp_ns: i64,
@@ -107,24 +103,9 @@ pub struct ReferenceSample {
     pub frame_id: String,
 }
 
-impl ReferenceSample {
-    /// From a PointStamped message (its header stamp and frame).
-    pub fn from_msg(msg: &PointStamped) -> Self {
-        ReferenceSample {
-            stamp_ns: msg.header.stamp.to_nanos(),
-            point: Vector3::new(msg.point.x, msg.point.y, msg.point.z),
-            frame_id: msg.header.frame_id.clone(),
-        }
-    }
-}
-
-/// Why a reference point was not paired.
+/// Why an admitted reference point was not paired.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
-pub enum Rejection {
-    /// A coordinate is NaN or infinite.
-    NonFinite,
-    /// Its frame is not the configured one.
-    WrongFrame,
+pub enum Unpaired {
     /// No joint sample within the window on one side of its stamp (or both).
     NoJointData,
     /// Older than the buffered joint history (it came too late to be judged).
@@ -133,58 +114,29 @@ pub enum Rejection {
     ArmMoving,
 }
 
-impl Rejection {
+impl Unpaired {
     /// All reasons, in report order.
-    pub const ALL: [Rejection; 5] = [
-        Rejection::NonFinite,
-        Rejection::WrongFrame,
-        Rejection::NoJointData,
-        Rejection::Expired,
-        Rejection::ArmMoving,
+    pub const ALL: [Unpaired; 3] = [
+        Unpaired::NoJointData,
+        Unpaired::Expired,
+        Unpaired::ArmMoving,
     ];
     /// A short machine-friendly name (`arm_moving`, ...).
     pub fn name(self) -> &'static str {
         match self {
-            Rejection::NonFinite => "non_finite",
-            Rejection::WrongFrame => "wrong_frame",
-            Rejection::NoJointData => "no_joint_data",
-            Rejection::Expired => "expired",
-            Rejection::ArmMoving => "arm_moving",
+            Unpaired::NoJointData => "no_joint_data",
+            Unpaired::Expired => "expired",
+            Unpaired::ArmMoving => "arm_moving",
         }
+    }
+    fn index(self) -> usize {
+        Unpaired::ALL.iter().position(|r| *r == self).unwrap_or(0)
     }
 }
 
-impl fmt::Display for Rejection {
+impl fmt::Display for Unpaired {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(self.name())
-    }
-}
-
-/// Why a joint sample was not buffered.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
-pub enum JointRejection {
-    /// A joint of [`JOINT_NAMES`] is missing from the message (or the arrays are short).
-    MissingJoint,
-    /// A reading is NaN or infinite.
-    NonFinite,
-    /// Its stamp is not after the previous sample's.
-    OutOfOrder,
-}
-
-impl JointRejection {
-    /// All reasons, in report order.
-    pub const ALL: [JointRejection; 3] = [
-        JointRejection::MissingJoint,
-        JointRejection::NonFinite,
-        JointRejection::OutOfOrder,
-    ];
-    /// A short machine-friendly name.
-    pub fn name(self) -> &'static str {
-        match self {
-            JointRejection::MissingJoint => "missing_joint",
-            JointRejection::NonFinite => "non_finite",
-            JointRejection::OutOfOrder => "out_of_order",
-        }
     }
 }
 
@@ -207,45 +159,37 @@ pub enum Outcome {
     Paired(Paired),
     Rejected {
         reference: ReferenceSample,
-        reason: Rejection,
-        /// For [`Rejection::ArmMoving`]: the speed seen (rad/s); otherwise 0.
+        reason: Unpaired,
+        /// For [`Unpaired::ArmMoving`]: the speed seen (rad/s); otherwise 0.
         speed: f64,
     },
 }
 
-/// Counts of what the pairer saw and did.
+/// Counts of what the pairer saw and did, and of the messages admission refused before it.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct PairingReport {
     /// Joint samples accepted into the buffer.
     pub joint_samples: u64,
-    /// Joint samples refused, by reason ([`JointRejection::ALL`] order).
-    pub joint_rejected: [u64; 3],
-    /// Reference points received.
+    /// Joint messages refused by admission, by reason (filled by whoever admits them).
+    pub joints_refused: Counts,
+    /// Reference points given to the pairer (admitted).
     pub references: u64,
     /// Reference points paired.
     pub paired: u64,
-    /// Reference points rejected, by reason ([`Rejection::ALL`] order).
-    pub rejected: [u64; 5],
+    /// Reference points not paired, by reason ([`Unpaired::ALL`] order).
+    pub unpaired: [u64; 3],
+    /// Reference messages refused by admission, by reason.
+    pub references_refused: Counts,
 }
 
 impl PairingReport {
-    /// Rejected references for `reason`.
-    pub fn rejected_for(&self, reason: Rejection) -> u64 {
-        self.rejected[Rejection::ALL
-            .iter()
-            .position(|r| *r == reason)
-            .unwrap_or(0)]
+    /// Unpaired references for `reason`.
+    pub fn unpaired_for(&self, reason: Unpaired) -> u64 {
+        self.unpaired[reason.index()]
     }
-    /// Refused joint samples for `reason`.
-    pub fn joint_rejected_for(&self, reason: JointRejection) -> u64 {
-        self.joint_rejected[JointRejection::ALL
-            .iter()
-            .position(|r| *r == reason)
-            .unwrap_or(0)]
-    }
-    /// Reference points still waiting for joint data (received - paired - rejected).
+    /// Reference points still waiting for joint data (given - paired - unpaired).
     pub fn pending(&self) -> u64 {
-        self.references - self.paired - self.rejected.iter().sum::<u64>()
+        self.references - self.paired - self.unpaired.iter().sum::<u64>()
     }
 }
 
@@ -254,9 +198,13 @@ impl fmt::Display for PairingReport {
         write!(
             f,
             "pairing: {} reference points, {} paired",
-            self.references, self.paired
+            self.references + self.references_refused.total(),
+            self.paired
         )?;
-        for (r, n) in Rejection::ALL.iter().zip(self.rejected) {
+        for (r, n) in self.references_refused.nonzero() {
+            write!(f, ", {n} rejected ({})", r.key())?;
+        }
+        for (r, n) in Unpaired::ALL.iter().zip(self.unpaired) {
             if n > 0 {
                 write!(f, ", {n} rejected ({r})")?;
             }
@@ -265,43 +213,10 @@ impl fmt::Display for PairingReport {
             write!(f, ", {} pending", self.pending())?;
         }
         write!(f, "; {} joint samples", self.joint_samples)?;
-        for (r, n) in JointRejection::ALL.iter().zip(self.joint_rejected) {
-            if n > 0 {
-                write!(f, ", {n} refused ({})", r.name())?;
-            }
+        for (r, n) in self.joints_refused.nonzero() {
+            write!(f, ", {n} refused ({})", r.key())?;
         }
         Ok(())
-    }
-}
-
-/// The six joints of a JointState in [`JOINT_NAMES`] order, matched by name (any order,
-/// extra joints ignored). A message without names but with exactly six positions is
-/// taken in [`JOINT_NAMES`] order.
-pub fn joints_from_msg(msg: &JointState) -> std::result::Result<Joints, JointRejection> {
-    let mut q = [0.0; N_JOINTS];
-    if msg.name.is_empty() {
-        if msg.position.len() != N_JOINTS {
-            return Err(JointRejection::MissingJoint);
-        }
-        q.copy_from_slice(&msg.position);
-    } else {
-        for (k, want) in JOINT_NAMES.iter().enumerate() {
-            // Fast path: the usual layout has the names in order.
-            let i = if msg.name.get(k).map(String::as_str) == Some(*want) {
-                k
-            } else {
-                msg.name
-                    .iter()
-                    .position(|n| n == want)
-                    .ok_or(JointRejection::MissingJoint)?
-            };
-            q[k] = *msg.position.get(i).ok_or(JointRejection::MissingJoint)?;
-        }
-    }
-    if q.iter().all(|v| v.is_finite()) {
-        Ok(q)
-    } else {
-        Err(JointRejection::NonFinite)
     }
 }
 
@@ -356,43 +271,23 @@ impl Pairer {
         &self.report
     }
 
-    /// Feeds a JointState message (stamp from its header).
-    pub fn push_joint_state(
-        &mut self,
-        msg: &JointState,
-    ) -> std::result::Result<(), JointRejection> {
-        match joints_from_msg(msg) {
-            Ok(q) => self.push_joints(msg.header.stamp.to_nanos(), q),
-            Err(r) => {
-                self.count_joint_rejection(r);
-                Err(r)
-            }
-        }
-    }
-
-    fn count_joint_rejection(&mut self, r: JointRejection) {
-        let i = JointRejection::ALL
-            .iter()
-            .position(|x| *x == r)
-            .unwrap_or(0);
-        self.report.joint_rejected[i] += 1;
-    }
-
-    /// Feeds one joint sample (ns, rad). Samples must come in increasing stamp order.
+    /// Feeds one admitted joint sample (ns, rad). Stamps must not go back (an equal stamp
+    /// is buffered too); a sample that does, or has a non-finite reading, is refused
+    /// (admission never gives one).
     pub fn push_joints(
         &mut self,
         stamp_ns: i64,
         joints: Joints,
-    ) -> std::result::Result<(), JointRejection> {
+    ) -> std::result::Result<(), Reject> {
         if !joints.iter().all(|v| v.is_finite()) {
-            self.count_joint_rejection(JointRejection::NonFinite);
-            return Err(JointRejection::NonFinite);
+            return Err(Reject::NonFinite);
         }
-        if let Some(last) = self.joints.back() {
-            if stamp_ns <= last.stamp_ns {
-                self.count_joint_rejection(JointRejection::OutOfOrder);
-                return Err(JointRejection::OutOfOrder);
-            }
+        if self
+            .joints
+            .back()
+            .is_some_and(|last| stamp_ns < last.stamp_ns)
+        {
+            return Err(Reject::BackwardStamp);
         }
         self.joints.push_back(JointSample { stamp_ns, joints });
         self.report.joint_samples += 1;
@@ -431,33 +326,24 @@ impl Pairer {
     pub fn restart_timeline(&mut self) {
         let pending: Vec<_> = self.pending.drain(..).collect();
         for r in pending {
-            self.reject(r, Rejection::NoJointData, 0.0);
+            self.reject(r, Unpaired::NoJointData, 0.0);
         }
         self.joints.clear();
         self.dropped_before = None;
     }
 
-    /// Feeds a PointStamped message (stamp and frame from its header).
-    pub fn push_point_stamped(&mut self, msg: &PointStamped) {
-        self.push_reference(ReferenceSample::from_msg(msg));
-    }
-
-    /// Feeds one reference point. It is judged at once if the joint data after its stamp
-    /// already covers the window, else when it does (or at [`Pairer::expire`] /
-    /// [`Pairer::finish`]).
-    pub fn push_reference(&mut self, r: ReferenceSample) {
-        self.report.references += 1;
+    /// Feeds one admitted reference point. It is judged at once if the joint data after
+    /// its stamp already covers the window, else when it does (or at [`Pairer::expire`] /
+    /// [`Pairer::finish`]). A non-finite point is refused (admission never gives one).
+    pub fn push_reference(&mut self, r: ReferenceSample) -> std::result::Result<(), Reject> {
         if !(r.point.x.is_finite() && r.point.y.is_finite() && r.point.z.is_finite()) {
-            return self.reject(r, Rejection::NonFinite, 0.0);
+            return Err(Reject::NonFinite);
         }
-        if let Some(frame) = &self.cfg.frame {
-            if r.frame_id != *frame {
-                return self.reject(r, Rejection::WrongFrame, 0.0);
-            }
-        }
+        self.report.references += 1;
         if let Some(dropped) = self.dropped_before {
             if r.stamp_ns.saturating_sub(self.window_ns) <= dropped {
-                return self.reject(r, Rejection::Expired, 0.0);
+                self.reject(r, Unpaired::Expired, 0.0);
+                return Ok(());
             }
         }
         let complete = self
@@ -471,14 +357,11 @@ impl Pairer {
             let at = self.pending.partition_point(|p| p.stamp_ns <= r.stamp_ns);
             self.pending.insert(at, r);
         }
+        Ok(())
     }
 
-    fn reject(&mut self, reference: ReferenceSample, reason: Rejection, speed: f64) {
-        let i = Rejection::ALL
-            .iter()
-            .position(|x| *x == reason)
-            .unwrap_or(0);
-        self.report.rejected[i] += 1;
+    fn reject(&mut self, reference: ReferenceSample, reason: Unpaired, speed: f64) {
+        self.report.unpaired[reason.index()] += 1;
         self.out.push_back(Outcome::Rejected {
             reference,
             reason,
@@ -502,7 +385,7 @@ impl Pairer {
             (split < end).then_some(split)
         };
         let (Some(b), Some(a)) = (before, after) else {
-            return self.reject(r, Rejection::NoJointData, 0.0);
+            return self.reject(r, Unpaired::NoJointData, 0.0);
         };
         // Speed: per joint, range of the unwrapped angle over the window / its span.
         let first = self.joints[start];
@@ -524,7 +407,7 @@ impl Pairer {
             }
         }
         if speed > self.cfg.speed_limit {
-            return self.reject(r, Rejection::ArmMoving, speed);
+            return self.reject(r, Unpaired::ArmMoving, speed);
         }
         let (sb, sa) = (self.joints[b], self.joints[a]);
         let f = if sa.stamp_ns > sb.stamp_ns {
@@ -604,13 +487,12 @@ pub fn pair_all(
     let mut refs = references.into_iter().peekable();
     for s in joints {
         while let Some(r) = refs.next_if(|r| r.stamp_ns < s.stamp_ns) {
-            p.push_reference(r);
+            let _ = p.push_reference(r); // a non-finite point is not counted
         }
-        // Equal stamps are refused as out of order and counted.
-        let _ = p.push_joints(s.stamp_ns, s.joints);
+        let _ = p.push_joints(s.stamp_ns, s.joints); // sorted: only non-finite refused
     }
     for r in refs {
-        p.push_reference(r);
+        let _ = p.push_reference(r);
     }
     p.finish();
     let mut out = p.drain();

@@ -1,28 +1,29 @@
 //! Replay: every JointState of a bag through the arm model, as `/probe/position`
 //! PointStamped messages with the same stamps and log times, into a new bag (or only a
-//! summary).
+//! summary). Messages are admitted by [`crate::ingest`] as the node and `armcmm points`
+//! admit them ([`AdmitOptions::offline`] by default: a zero stamp becomes the log time).
 
 use crate::bag::{BagReader, BagWriter, Qos, ScanReport, TopicCheck};
 use crate::error::Result;
+use crate::ingest::{Admission, AdmitOptions, Counts};
 use crate::model;
-use crate::pairing::{joints_from_msg, JointRejection};
 use crate::params::Params;
-use crate::ros::msgs::{JointState, PointStamped};
+use crate::ros::msgs::{JointState, PointStamped, Time};
 use nalgebra::Vector3;
 
 /// zstd level of replay output: 1, the fastest (the positions of a session are few MB).
 pub const REPLAY_ZSTD_LEVEL: u32 = 1;
 
 /// Default output topic.
-pub const PROBE_TOPIC: &str = "/probe/position";
+pub const PROBE_TOPIC: &str = crate::defaults::PROBE_TOPIC;
 
 /// What a replay did.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ReplaySummary {
     /// JointState messages turned into positions.
     pub positions: u64,
-    /// JointState messages refused (missing joint, non-finite), by [`JointRejection::ALL`].
-    pub refused: [u64; 3],
+    /// JointState messages refused by admission, by reason.
+    pub refused: Counts,
     /// First and last stamp (ns) of the positions.
     pub stamp_span: Option<(i64, i64)>,
     /// Bounding box of the probe positions (m).
@@ -34,13 +35,34 @@ pub struct ReplaySummary {
 
 /// Runs the JointState messages of `joint_topic` through `params`; with `output`, writes
 /// each position on `output.1` (frame `frame`) with the input's stamp and log time.
+/// Admission by [`AdmitOptions::offline`]; see [`replay_with`].
 pub fn replay(
     bag: &BagReader,
     params: &Params,
     joint_topic: &str,
     frame: &str,
+    output: Option<(&mut BagWriter, &str)>,
+) -> Result<ReplaySummary> {
+    replay_with(
+        bag,
+        params,
+        joint_topic,
+        frame,
+        &AdmitOptions::offline(),
+        output,
+    )
+}
+
+/// As [`replay`], with the admission rules `admit` (the log time as the receive time).
+pub fn replay_with(
+    bag: &BagReader,
+    params: &Params,
+    joint_topic: &str,
+    frame: &str,
+    admit: &AdmitOptions,
     mut output: Option<(&mut BagWriter, &str)>,
 ) -> Result<ReplaySummary> {
+    let mut admission = Admission::new(admit)?;
     let topic = match output.as_mut() {
         Some((w, t)) => Some(w.add_topic::<PointStamped>(t, &Qos::reliable(10))?),
         None => None,
@@ -48,7 +70,7 @@ pub fn replay(
     let mut check = TopicCheck::<JointState>::new(joint_topic);
     let mut s = ReplaySummary {
         positions: 0,
-        refused: [0; 3],
+        refused: Counts::default(),
         stamp_span: None,
         min: Vector3::repeat(f64::INFINITY),
         max: Vector3::repeat(f64::NEG_INFINITY),
@@ -59,9 +81,11 @@ pub fn replay(
         if !check.accept(bag, &m)? {
             return Ok(());
         }
+        let now =
+            Time::from_nanos(i64::try_from(m.log_time_ns).unwrap_or(i64::MAX)).unwrap_or_default();
         // Fast path (allocation-free, little endian); serde for anything else, which also
-        // says what is wrong with a bad message.
-        let (stamp, q) = match crate::ros::cdr_fast::joint_state_joints(m.data) {
+        // says what is wrong with a bad message. Both give the same verdict.
+        let verdict = match admission.joint_state_cdr(m.data, now) {
             Some(v) => {
                 check.count_decoded();
                 v
@@ -70,17 +94,14 @@ pub fn replay(
                 let Some(js) = check.decode_accepted(&m) else {
                     return Ok(());
                 };
-                match joints_from_msg(&js) {
-                    Ok(q) => (js.header.stamp, q),
-                    Err(r) => {
-                        let i = JointRejection::ALL
-                            .iter()
-                            .position(|x| *x == r)
-                            .unwrap_or(0);
-                        s.refused[i] += 1;
-                        return Ok(());
-                    }
-                }
+                admission.joint_state(&js, now)
+            }
+        };
+        let (stamp, q) = match verdict {
+            Ok(r) => (r.stamp, r.joints),
+            Err(e) => {
+                s.refused.add(e.reason);
+                return Ok(());
             }
         };
         let p = model::position(params, &q);

@@ -3,11 +3,9 @@
 
 use super::reader::{BagReader, ScanReport, TopicCheck};
 use crate::error::Result;
-use crate::pairing::{
-    joints_from_msg, pair_all, JointRejection, JointSample, Outcome, PairingConfig, PairingReport,
-    ReferenceSample,
-};
-use crate::ros::msgs::{JointState, PointStamped};
+use crate::ingest::{Admission, AdmitOptions, Counts};
+use crate::pairing::{Outcome, Pairer, PairingConfig, PairingReport};
+use crate::ros::msgs::{JointState, PointStamped, Time};
 
 /// Topics to pair.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -21,8 +19,8 @@ pub struct PairingTopics {
 impl Default for PairingTopics {
     fn default() -> Self {
         PairingTopics {
-            joints: crate::sim::JOINT_TOPIC.to_string(),
-            reference: crate::sim::REFERENCE_TOPIC.to_string(),
+            joints: crate::defaults::JOINT_TOPIC.to_string(),
+            reference: crate::defaults::REFERENCE_TOPIC.to_string(),
         }
     }
 }
@@ -38,13 +36,16 @@ pub struct BagPairing {
     pub scan: ScanReport,
 }
 
-/// Reads both topics of `bag` and pairs them. Stamps are the messages' header stamps; a
-/// zero header stamp (an unstamped publisher) is replaced by the log time and reported.
-/// Errors if a topic is missing or carries another type.
+/// Reads both topics of `bag` and pairs them, in log-time order: every message is admitted
+/// by [`crate::ingest`] with `admit` (the log time as the receive time; with
+/// [`AdmitOptions::offline`] a zero header stamp, from an unstamped publisher, is replaced
+/// by the log time and reported), then paired as the live node pairs (a joint clock reset
+/// starts a new timeline). Errors if a topic is missing or carries another type.
 pub fn pair_bag(
     bag: &BagReader,
     topics: &PairingTopics,
     cfg: &PairingConfig,
+    admit: &AdmitOptions,
 ) -> Result<BagPairing> {
     cfg.validate()?;
     if topics.joints == topics.reference {
@@ -53,42 +54,40 @@ pub fn pair_bag(
             topics.joints
         )));
     }
+    let mut admission = Admission::new(admit)?;
+    let mut pairer = Pairer::new(PairingConfig {
+        // Offline, the whole recording is the history.
+        history: f64::MAX / 4.0,
+        max_samples: usize::MAX,
+        ..cfg.clone()
+    })?;
     let mut jt = TopicCheck::<JointState>::new(&topics.joints);
     let mut rt = TopicCheck::<PointStamped>::new(&topics.reference);
-    let mut joints = Vec::new();
-    let mut refs = Vec::new();
-    let mut refused = [0u64; 3];
+    let (mut joints_refused, mut refs_refused) = (Counts::default(), Counts::default());
     let mut unstamped = 0u64;
     let mut scan = bag.scan(|m| {
-        // A publisher that leaves its header stamps at zero: the receive time stands in.
-        let log_ns = i64::try_from(m.log_time_ns).unwrap_or(i64::MAX);
-        let mut stamp_or_log = |t: i64| {
-            if t == 0 {
-                unstamped += 1;
-                log_ns
-            } else {
-                t
-            }
-        };
+        let now =
+            Time::from_nanos(i64::try_from(m.log_time_ns).unwrap_or(i64::MAX)).unwrap_or_default();
         if let Some(js) = jt.decode(bag, &m)? {
-            match joints_from_msg(&js) {
-                Ok(q) => joints.push(JointSample {
-                    stamp_ns: stamp_or_log(js.header.stamp.to_nanos()),
-                    joints: q,
-                }),
-                Err(r) => {
-                    let i = JointRejection::ALL
-                        .iter()
-                        .position(|x| *x == r)
-                        .unwrap_or(0);
-                    refused[i] += 1;
+            match admission.joint_state(&js, now) {
+                Ok(r) => {
+                    unstamped += u64::from(r.restamped);
+                    if r.clock_reset {
+                        pairer.restart_timeline();
+                    }
+                    let _ = pairer.push_joints(r.stamp.to_nanos(), r.joints);
                 }
+                Err(e) => joints_refused.add(e.reason),
             }
             rt.note(&m);
         } else if let Some(ps) = rt.decode(bag, &m)? {
-            let mut r = ReferenceSample::from_msg(&ps);
-            r.stamp_ns = stamp_or_log(r.stamp_ns);
-            refs.push(r);
+            match admission.reference(&ps, now) {
+                Ok(r) => {
+                    unstamped += u64::from(r.restamped);
+                    let _ = pairer.push_reference(r.sample(&ps.header.frame_id));
+                }
+                Err(e) => refs_refused.add(e.reason),
+            }
         }
         Ok(())
     })?;
@@ -99,10 +98,15 @@ pub fn pair_bag(
     }
     jt.finish(bag, &mut scan)?;
     rt.finish(bag, &mut scan)?;
-    let (outcomes, mut report) = pair_all(cfg.clone(), joints, refs)?;
-    for (r, n) in report.joint_rejected.iter_mut().zip(refused) {
-        *r += n;
-    }
+    pairer.finish();
+    let mut outcomes = pairer.drain();
+    outcomes.sort_by_key(|o| match o {
+        Outcome::Paired(p) => p.stamp_ns,
+        Outcome::Rejected { reference, .. } => reference.stamp_ns,
+    });
+    let mut report = pairer.report().clone();
+    report.joints_refused = joints_refused;
+    report.references_refused = refs_refused;
     Ok(BagPairing {
         outcomes,
         report,

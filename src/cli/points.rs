@@ -3,6 +3,7 @@
 
 use armcmm::bag::{pair_bag, BagReader, PairingTopics};
 use armcmm::csv;
+use armcmm::ingest::AdmitOptions;
 use armcmm::pairing::{control_points, PairingConfig};
 use std::io::Write;
 use std::path::PathBuf;
@@ -11,25 +12,26 @@ use std::path::PathBuf;
 #[derive(clap::Args, Clone, Debug)]
 pub struct BagPairingArgs {
     /// JointState topic.
-    #[arg(long, default_value = armcmm::sim::JOINT_TOPIC)]
+    #[arg(long, default_value = armcmm::defaults::JOINT_TOPIC)]
     pub joint_topic: String,
     /// PointStamped topic of the reference instrument.
-    #[arg(long, default_value = armcmm::sim::REFERENCE_TOPIC)]
+    #[arg(long, default_value = armcmm::defaults::REFERENCE_TOPIC)]
     pub reference_topic: String,
     /// Half-width of the stillness window around each reference stamp (s).
-    #[arg(long, default_value_t = armcmm::pairing::DEFAULT_WINDOW)]
+    #[arg(long, default_value_t = armcmm::defaults::PAIRING_WINDOW)]
     pub window: f64,
     /// Joint speed limit for a still arm (rad/s).
-    #[arg(long, default_value_t = armcmm::pairing::DEFAULT_SPEED_LIMIT)]
+    #[arg(long, default_value_t = armcmm::defaults::PAIRING_SPEED_LIMIT)]
     pub speed_limit: f64,
     /// Frame the reference points must be in (`any` for no check).
-    #[arg(long, default_value = armcmm::pairing::DEFAULT_FRAME)]
+    #[arg(long, default_value = armcmm::defaults::BASE_FRAME)]
     pub frame: String,
 }
 
 impl BagPairingArgs {
-    /// The topics and pairing parameters.
-    pub fn config(&self) -> (PairingTopics, PairingConfig) {
+    /// The topics, pairing parameters and admission rules (offline: a zero stamp falls
+    /// back to the log time).
+    pub fn config(&self) -> (PairingTopics, PairingConfig, AdmitOptions) {
         (
             PairingTopics {
                 joints: self.joint_topic.clone(),
@@ -38,8 +40,11 @@ impl BagPairingArgs {
             PairingConfig {
                 window: self.window,
                 speed_limit: self.speed_limit,
-                frame: (self.frame != "any").then(|| self.frame.clone()),
                 ..PairingConfig::default()
+            },
+            AdmitOptions {
+                reference_frame: (self.frame != "any").then(|| self.frame.clone()),
+                ..AdmitOptions::offline()
             },
         )
     }
@@ -51,8 +56,8 @@ pub fn read_bag_points(
     args: &BagPairingArgs,
 ) -> anyhow::Result<Vec<armcmm::ControlPoint>> {
     let reader = BagReader::open(bag)?;
-    let (topics, cfg) = args.config();
-    let p = pair_bag(&reader, &topics, &cfg)?;
+    let (topics, cfg, admit) = args.config();
+    let p = pair_bag(&reader, &topics, &cfg, &admit)?;
     eprintln!("{}: {}", bag.display(), p.report);
     for d in &p.scan.damage {
         eprintln!("{}: damage: {d}", bag.display());

@@ -17,7 +17,7 @@ pub struct Args {
     #[arg(long)]
     output: Option<PathBuf>,
     /// JointState topic to read.
-    #[arg(long, default_value = armcmm::sim::JOINT_TOPIC)]
+    #[arg(long, default_value = armcmm::defaults::JOINT_TOPIC)]
     joint_topic: String,
     /// PointStamped topic to write.
     #[arg(long, default_value = PROBE_TOPIC)]
@@ -26,7 +26,7 @@ pub struct Args {
     #[arg(long, default_value_t = REPLAY_ZSTD_LEVEL)]
     zstd_level: u32,
     /// Frame of the positions.
-    #[arg(long, default_value = armcmm::sim::DEFAULT_FRAME)]
+    #[arg(long, default_value = armcmm::defaults::BASE_FRAME)]
     frame: String,
 }
 
@@ -59,10 +59,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         ),
     };
     let dt = t0.elapsed().as_secs_f64();
+    let reasons: Vec<String> = summary
+        .refused
+        .nonzero()
+        .map(|(r, n)| format!("{n} {}", r.key()))
+        .collect();
     println!(
-        "joint states: {} replayed, {} refused",
+        "joint states: {} replayed, {} refused{}",
         summary.positions,
-        summary.refused.iter().sum::<u64>()
+        summary.refused.total(),
+        if reasons.is_empty() {
+            String::new()
+        } else {
+            format!(" ({})", reasons.join(", "))
+        }
     );
     if let Some((a, b)) = summary.stamp_span {
         let st = |t: i64| {

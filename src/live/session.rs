@@ -69,7 +69,7 @@ pub use gather::{Gatherer, Settled};
 use crate::calfile::CalibrationFile;
 use crate::calib::Report;
 use crate::error::Result;
-use crate::ingest::{JointMatcher, ReferenceChecker};
+use crate::ingest::Admission;
 use crate::live::config::NodeConfig;
 use crate::live::diagnostics::{InputStats, Throttle};
 use crate::live::persist::{self, Write};
@@ -231,14 +231,12 @@ pub struct Session {
     /// `hardware_id` of the diagnostic statuses (the node's fully qualified name).
     hardware_id: String,
     cal: CalibrationFile,
-    joints: JointMatcher,
-    refs: ReferenceChecker,
+    /// Both inputs' admission (names, frame, values, stamps, clock resets).
+    admit: Admission,
     joints_in: InputStats,
     refs_in: InputStats,
     throttle: Throttle,
     publish_failures: u64,
-    /// Joint clock resets followed (see [`crate::ingest::CLOCK_RESET_AFTER`]).
-    clock_resets: u64,
     gather: Gatherer,
     /// Capture requests waiting for their reference reading's verdict (by its stamp).
     pending_captures: Vec<(RequestId, i64)>,
@@ -271,8 +269,7 @@ impl Session {
                 window: cfg.pairing_window,
                 speed_limit: cfg.pairing_speed_limit,
                 history: cfg.pairing_history,
-                max_samples: 100_000,
-                frame: None, // admitted by the ReferenceChecker
+                max_samples: crate::defaults::PAIRING_MAX_SAMPLES,
             },
             resume.points,
         )?;
@@ -281,13 +278,11 @@ impl Session {
         joints_in.roll(secs(now));
         refs_in.roll(secs(now));
         Ok(Session {
-            joints: JointMatcher::new(&cfg.joint_names)?,
-            refs: ReferenceChecker::new(&cfg.reference_frame),
+            admit: Admission::new(&admit::admit_options(&cfg))?,
             throttle: Throttle::new(cfg.warn_period),
             joints_in,
             refs_in,
             publish_failures: 0,
-            clock_resets: 0,
             gather,
             pending_captures: Vec::new(),
             job: None,
@@ -362,7 +357,7 @@ impl Session {
 
     /// Joint clock resets followed so far.
     pub fn clock_resets(&self) -> u64 {
-        self.clock_resets
+        self.admit.clock_resets
     }
 
     /// Whether a calibration job is running.

@@ -33,11 +33,22 @@ fn string_at(b: &[u8], at: usize) -> Option<(&[u8], usize)> {
     }
 }
 
-/// The stamp and the six joints (by name, [`JOINT_NAMES`] order; a message without names
-/// but six positions is taken in order) of a JointState payload with the little-endian
-/// encapsulation header. `None` for anything else (other byte order, malformed, a joint
-/// missing, more than 32 names): use the serde path, which says what is wrong.
+/// The stamp and the six joints ([`JOINT_NAMES`], in that order) of a JointState payload
+/// with the little-endian encapsulation header; see [`joint_state_joints_for`].
 pub fn joint_state_joints(payload: &[u8]) -> Option<(Time, Joints)> {
+    joint_state_joints_for(payload, &JOINT_NAMES)
+}
+
+/// The stamp and the six joints named `wanted` (in that order) of a JointState payload with
+/// the little-endian encapsulation header. `Some` only for a message that
+/// [`crate::ingest::JointMatcher`] accepts on its content (each wanted name exactly once,
+/// as many positions as names, finite readings, no array over 32 entries); `None` for
+/// anything else (other byte order, malformed, no names, a joint missing or given twice):
+/// use the serde path and the matcher, which say what is wrong. Stamps are not judged here.
+pub fn joint_state_joints_for<S: AsRef<str>>(
+    payload: &[u8],
+    wanted: &[S; N_JOINTS],
+) -> Option<(Time, Joints)> {
     if payload.len() < 4 || payload[..2] != CDR_LE_HEADER[..2] {
         return None;
     }
@@ -50,20 +61,29 @@ pub fn joint_state_joints(payload: &[u8]) -> Option<(Time, Joints)> {
     at += 4;
     // Index of each wanted joint among the names.
     let mut index = [usize::MAX; N_JOINTS];
-    if n_names > 32 {
+    if n_names == 0 || n_names > 32 {
         return None;
     }
     for k in 0..n_names {
         let (name, next) = string_at(b, at)?;
         at = next;
-        if k < N_JOINTS && name == JOINT_NAMES[k].as_bytes() {
-            index[k] = k;
-        } else if let Some(j) = JOINT_NAMES.iter().position(|n| n.as_bytes() == name) {
+        let j = if k < N_JOINTS && name == wanted[k].as_ref().as_bytes() {
+            Some(k)
+        } else {
+            wanted.iter().position(|n| n.as_ref().as_bytes() == name)
+        };
+        if let Some(j) = j {
+            if index[j] != usize::MAX {
+                return None; // given twice
+            }
             index[j] = k;
         }
     }
     at = align(at, 4);
     let n_pos = u32_at(b, at)? as usize;
+    if n_pos != n_names {
+        return None;
+    }
     at = align(at + 4, 8);
     let pos_end = at.checked_add(n_pos.checked_mul(8)?)?;
     let pos = b.get(at..pos_end)?;
@@ -72,6 +92,9 @@ pub fn joint_state_joints(payload: &[u8]) -> Option<(Time, Joints)> {
     for _ in 0..2 {
         end = align(end, 4);
         let n = u32_at(b, end)? as usize;
+        if n > 32 {
+            return None;
+        }
         end += 4;
         if n > 0 {
             end = align(end, 8).checked_add(n.checked_mul(8)?)?;
@@ -85,17 +108,8 @@ pub fn joint_state_joints(payload: &[u8]) -> Option<(Time, Joints)> {
         Some(f64::from_le_bytes(s.try_into().ok()?))
     };
     let mut q = [0.0; N_JOINTS];
-    if n_names == 0 {
-        if n_pos != N_JOINTS {
-            return None;
-        }
-        for (k, v) in q.iter_mut().enumerate() {
-            *v = read(k)?;
-        }
-    } else {
-        for (k, v) in q.iter_mut().enumerate() {
-            *v = read(index[k])?; // usize::MAX (missing) reads None
-        }
+    for (k, v) in q.iter_mut().enumerate() {
+        *v = read(index[k])?; // usize::MAX (missing) reads None
     }
     if !q.iter().all(|v| v.is_finite()) {
         return None;
@@ -158,9 +172,24 @@ mod tests {
         let m = js(&names, &[9.0, 6.0, 5.0, 4.0, 3.0, 2.0, 1.0], "f");
         let (_, got) = joint_state_joints(&encode_cdr(&m).unwrap()).unwrap();
         assert_eq!(got, [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
+        // Other names, as configured.
+        let own = ["j0", "j1", "j2", "j3", "j4", "j5"];
+        let m = js(&own, &q, "");
+        assert_eq!(
+            joint_state_joints_for(&encode_cdr(&m).unwrap(), &own)
+                .unwrap()
+                .1,
+            q
+        );
+        assert!(joint_state_joints(&encode_cdr(&m).unwrap()).is_none());
+        // No names, a name twice, missing joint, short positions, NaN, truncated, big
+        // endian: None (the matcher says why).
         let m = js(&[], &q, "");
-        assert_eq!(joint_state_joints(&encode_cdr(&m).unwrap()).unwrap().1, q);
-        // Missing joint, short positions, NaN, truncated, big endian: None.
+        assert!(joint_state_joints(&encode_cdr(&m).unwrap()).is_none());
+        let mut twice = JOINT_NAMES.to_vec();
+        twice.push("theta1");
+        let m = js(&twice, &[0.0; 7], "");
+        assert!(joint_state_joints(&encode_cdr(&m).unwrap()).is_none());
         let m = js(&JOINT_NAMES[..5], &q[..5], "");
         assert!(joint_state_joints(&encode_cdr(&m).unwrap()).is_none());
         let m = js(&JOINT_NAMES, &q[..5], "");

@@ -5,6 +5,7 @@ use crate::support::common;
 
 use armcmm::bag::{pair_bag, BagReader, PairingTopics};
 use armcmm::calib::{calibrate, Options};
+use armcmm::ingest::AdmitOptions;
 use armcmm::pairing::{control_points, PairingConfig};
 use armcmm::sim::POSE_RANGES;
 use armcmm::{model, CalibrationFile, ControlPoint, Params, N_PARAMS};
@@ -21,6 +22,7 @@ fn points(name: &str) -> Vec<ControlPoint> {
         &reader,
         &PairingTopics::default(),
         &PairingConfig::default(),
+        &AdmitOptions::offline(),
     )
     .unwrap();
     assert!(p.scan.damage.is_empty());

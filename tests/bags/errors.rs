@@ -5,6 +5,7 @@
 use crate::support::common;
 
 use armcmm::bag::{pair_bag, BagReader, BagWriteOptions, BagWriter, PairingTopics, Qos};
+use armcmm::ingest::AdmitOptions;
 use armcmm::pairing::{control_points, Outcome, PairingConfig};
 use armcmm::ros::msgs::{JointState, PointStamped, RosMessage};
 use std::path::Path;
@@ -15,7 +16,13 @@ fn calibration_bag() -> std::path::PathBuf {
 
 fn paired(path: &Path) -> (Vec<Outcome>, armcmm::bag::BagPairing) {
     let r = BagReader::open(path).unwrap();
-    let p = pair_bag(&r, &PairingTopics::default(), &PairingConfig::default()).unwrap();
+    let p = pair_bag(
+        &r,
+        &PairingTopics::default(),
+        &PairingConfig::default(),
+        &AdmitOptions::offline(),
+    )
+    .unwrap();
     (p.outcomes.clone(), p)
 }
 
@@ -382,7 +389,12 @@ fn random_damage_never_panics() {
             }
         }
         if let Ok(r) = BagReader::from_bytes(format!("case{case}.mcap"), b) {
-            let _ = pair_bag(&r, &PairingTopics::default(), &cfg);
+            let _ = pair_bag(
+                &r,
+                &PairingTopics::default(),
+                &cfg,
+                &AdmitOptions::offline(),
+            );
             let _ = r.channels();
         }
     }

@@ -1,8 +1,9 @@
-//! The library's integration tests: the model (scalar and batch), the calibration file, the calibration engine (against scipy), pairing, the simulator, the live session, the ROS argument and message rules, DDS Security's start rules, the interface package and the fuzz corpus.
+//! The library's integration tests: the model (scalar and batch), the calibration file, the calibration engine (against scipy), admission (one verdict live, from a bag and in replay), pairing, the simulator, the live session, the ROS argument and message rules, DDS Security's start rules, the interface package and the fuzz corpus.
 
 #[path = "../support/mod.rs"]
 mod support;
 
+mod admission;
 mod batch;
 mod calfile;
 mod calibrate;

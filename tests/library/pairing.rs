@@ -1,12 +1,10 @@
 //! Pairing of reference points with joint readings: still vs moving arm, windows,
 //! frames, streaming order, and the counts of rejections.
 
+use armcmm::ingest::Reject;
 use armcmm::pairing::{
-    joints_from_msg, pair_all, JointRejection, JointSample, Outcome, Pairer, PairingConfig,
-    ReferenceSample, Rejection,
+    pair_all, JointSample, Outcome, Pairer, PairingConfig, ReferenceSample, Unpaired,
 };
-use armcmm::ros::msgs::{Header, JointState, Point, PointStamped, Time};
-use armcmm::JOINT_NAMES;
 use nalgebra::Vector3;
 
 const MS: i64 = 1_000_000;
@@ -80,13 +78,13 @@ fn moving_arm_is_rejected_and_counted() {
     for o in &out {
         match o {
             Outcome::Rejected { reason, speed, .. } => {
-                assert_eq!(*reason, Rejection::ArmMoving);
+                assert_eq!(*reason, Unpaired::ArmMoving);
                 assert!((speed - 0.01).abs() < 1e-9);
             }
             o => panic!("{o:?}"),
         }
     }
-    assert_eq!(rep.rejected_for(Rejection::ArmMoving), 2);
+    assert_eq!(rep.unpaired_for(Unpaired::ArmMoving), 2);
     assert_eq!(rep.paired, 0);
 }
 
@@ -101,7 +99,7 @@ fn motion_inside_the_window_but_not_at_the_stamp_is_caught() {
     assert!(matches!(
         only_outcome(&out),
         Outcome::Rejected {
-            reason: Rejection::ArmMoving,
+            reason: Unpaired::ArmMoving,
             ..
         }
     ));
@@ -127,7 +125,7 @@ fn out_of_window_references_have_no_joint_data() {
     ];
     let (out, rep) = pair_all(cfg(), js, refs).unwrap();
     assert_eq!(out.len(), 5);
-    assert_eq!(rep.rejected_for(Rejection::NoJointData), 4);
+    assert_eq!(rep.unpaired_for(Unpaired::NoJointData), 4);
     assert_eq!(rep.paired, 1);
     let Outcome::Paired(p) = &out[3] else {
         panic!("{:?}", out[3])
@@ -136,22 +134,27 @@ fn out_of_window_references_have_no_joint_data() {
 }
 
 #[test]
-fn wrong_frame_and_non_finite_are_rejected() {
-    let mut bad = reference(T0 + 500 * MS);
-    bad.frame_id = "tracker".into();
+fn the_pairer_refuses_non_finite_samples_and_stamps_going_back_but_not_equal_stamps() {
+    let mut p = Pairer::new(cfg()).unwrap();
     let mut nan = reference(T0 + 510 * MS);
     nan.point.y = f64::NAN;
-    let (out, rep) = pair_all(cfg(), ramp(0, 1000, 0.0), vec![bad.clone(), nan]).unwrap();
-    assert_eq!(rep.rejected_for(Rejection::WrongFrame), 1);
-    assert_eq!(rep.rejected_for(Rejection::NonFinite), 1);
-    assert_eq!(out.len(), 2);
-    // Any frame accepted when none is configured.
-    let any = PairingConfig {
-        frame: None,
-        ..cfg()
-    };
-    let (_, rep) = pair_all(any, ramp(0, 1000, 0.0), vec![bad]).unwrap();
-    assert_eq!(rep.paired, 1);
+    assert_eq!(p.push_reference(nan), Err(Reject::NonFinite));
+    assert_eq!(
+        p.push_joints(T0, [0.0, f64::INFINITY, 0.0, 0.0, 0.0, 0.0]),
+        Err(Reject::NonFinite)
+    );
+    p.push_joints(T0 + 10 * MS, [0.0; 6]).unwrap();
+    p.push_joints(T0 + 10 * MS, [0.0; 6]).unwrap();
+    assert_eq!(
+        p.push_joints(T0 + 9 * MS, [0.0; 6]),
+        Err(Reject::BackwardStamp)
+    );
+    assert_eq!(p.report().joint_samples, 2);
+    assert_eq!(p.report().references, 0);
+    // A reference exactly at the doubled stamp pairs.
+    p.push_reference(reference(T0 + 10 * MS)).unwrap();
+    p.finish();
+    assert!(matches!(p.poll(), Some(Outcome::Paired(_))));
 }
 
 #[test]
@@ -162,7 +165,7 @@ fn streaming_reference_waits_for_joint_data_then_settles() {
     for s in js.iter().filter(|s| s.stamp_ns <= T0 + 500 * MS) {
         p.push_joints(s.stamp_ns, s.joints).unwrap();
     }
-    p.push_reference(reference(T0 + 495 * MS));
+    p.push_reference(reference(T0 + 495 * MS)).unwrap();
     assert!(
         p.poll().is_none(),
         "must wait for the window after the stamp"
@@ -178,17 +181,17 @@ fn streaming_reference_waits_for_joint_data_then_settles() {
     p.push_joints(T0 + 546 * MS, js[0].joints).unwrap();
     assert!(matches!(p.poll(), Some(Outcome::Paired(_))));
     // The joint stream stops; expire() settles what is left with the data there is.
-    p.push_reference(reference(T0 + 530 * MS));
+    p.push_reference(reference(T0 + 530 * MS)).unwrap();
     p.expire(T0 + 560 * MS);
     assert!(p.poll().is_none(), "530 + 50 ms not over yet");
     p.expire(T0 + 600 * MS);
     assert!(matches!(p.poll(), Some(Outcome::Paired(_))));
-    p.push_reference(reference(T0 + 700 * MS));
+    p.push_reference(reference(T0 + 700 * MS)).unwrap();
     p.finish();
     assert!(matches!(
         p.poll(),
         Some(Outcome::Rejected {
-            reason: Rejection::NoJointData,
+            reason: Unpaired::NoJointData,
             ..
         })
     ));
@@ -206,14 +209,14 @@ fn references_older_than_the_history_expire() {
     for s in ramp(0, 1000, 0.0) {
         p.push_joints(s.stamp_ns, s.joints).unwrap();
     }
-    p.push_reference(reference(T0 + 300 * MS)); // history now covers 800..1000 ms
-    p.push_reference(reference(T0 + 900 * MS));
+    p.push_reference(reference(T0 + 300 * MS)).unwrap(); // history now covers 800..1000 ms
+    p.push_reference(reference(T0 + 900 * MS)).unwrap();
     p.finish();
     let out = p.drain();
     assert!(matches!(
         out[0],
         Outcome::Rejected {
-            reason: Rejection::Expired,
+            reason: Unpaired::Expired,
             ..
         }
     ));
@@ -248,59 +251,19 @@ fn joints_wrapping_across_pi_interpolate_the_short_way() {
     );
     assert!(p.speed < 0.0011, "wrap is no motion: {}", p.speed);
 }
-
-fn joint_msg(names: &[&str], pos: &[f64]) -> JointState {
-    JointState {
-        header: Header {
-            stamp: Time { sec: 5, nanosec: 0 },
-            frame_id: String::new(),
-        },
-        name: names.iter().map(|s| s.to_string()).collect(),
-        position: pos.to_vec(),
-        ..Default::default()
-    }
-}
-
 #[test]
-fn joint_state_messages_are_matched_by_name() {
-    let shuffled = [
-        "theta3", "alpha2", "extra", "theta0", "theta1", "alpha1", "theta2",
-    ];
-    let m = joint_msg(&shuffled, &[6.0, 5.0, 99.0, 1.0, 2.0, 3.0, 4.0]);
-    assert_eq!(joints_from_msg(&m), Ok([1.0, 2.0, 3.0, 4.0, 5.0, 6.0]));
-    let m = joint_msg(&[], &[1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
-    assert_eq!(joints_from_msg(&m), Ok([1.0, 2.0, 3.0, 4.0, 5.0, 6.0]));
-    let m = joint_msg(&JOINT_NAMES[..5], &[1.0; 5]);
-    assert_eq!(joints_from_msg(&m), Err(JointRejection::MissingJoint));
-    let m = joint_msg(&JOINT_NAMES, &[1.0; 5]);
-    assert_eq!(joints_from_msg(&m), Err(JointRejection::MissingJoint));
-    let m = joint_msg(&JOINT_NAMES, &[1.0, 1.0, f64::INFINITY, 1.0, 1.0, 1.0]);
-    assert_eq!(joints_from_msg(&m), Err(JointRejection::NonFinite));
-
+fn the_report_counts_admission_refusals_and_pending_references() {
     let mut p = Pairer::new(cfg()).unwrap();
-    assert!(p.push_joint_state(&m).is_err());
-    let ok = joint_msg(&JOINT_NAMES, &[0.0; 6]);
-    p.push_joint_state(&ok).unwrap();
-    assert_eq!(p.push_joint_state(&ok), Err(JointRejection::OutOfOrder));
-    p.push_point_stamped(&PointStamped {
-        header: Header {
-            stamp: Time { sec: 5, nanosec: 0 },
-            frame_id: "base_link".into(),
-        },
-        point: Point {
-            x: 1.0,
-            y: 2.0,
-            z: 3.0,
-        },
-    });
-    let r = p.report();
-    assert_eq!(r.joint_samples, 1);
-    assert_eq!(r.joint_rejected_for(JointRejection::NonFinite), 1);
-    assert_eq!(r.joint_rejected_for(JointRejection::OutOfOrder), 1);
-    assert_eq!(r.references, 1);
+    p.push_joints(T0, [0.0; 6]).unwrap();
+    p.push_reference(reference(T0)).unwrap();
+    let mut r = p.report().clone();
+    r.references_refused.add(Reject::WrongFrame);
+    r.joints_refused.add(Reject::MissingJoint);
+    assert_eq!((r.joint_samples, r.references, r.pending()), (1, 1, 1));
     let text = r.to_string();
     assert!(
-        text.contains("1 reference points") && text.contains("1 pending"),
+        text.contains("2 reference points, 0 paired, 1 rejected (wrong_frame), 1 pending")
+            && text.contains("1 joint samples, 1 refused (missing_joint)"),
         "{text}"
     );
 }

@@ -3,7 +3,8 @@
 
 use crate::support::common;
 
-use armcmm::pairing::{Outcome, Pairer, PairingConfig, Rejection};
+use armcmm::ingest::{Admission, AdmitOptions};
+use armcmm::pairing::{Outcome, Pairer, PairingConfig, Unpaired};
 use armcmm::params::ParamKind;
 use armcmm::sim::{ReadingKind, Session, SimConfig, SimMessage};
 use armcmm::{model, CalibrationFile, N_PARAMS};
@@ -102,9 +103,13 @@ fn pairing_a_session_keeps_still_readings_and_rejects_moving_ones() {
     let mut noise2 = 0.0;
     let mut truths = Vec::new();
     let mut p = Pairer::new(PairingConfig::default()).unwrap();
+    let mut admit = Admission::new(&AdmitOptions::default()).unwrap();
     for smp in s.samples() {
         match &smp.message {
-            SimMessage::Joints(js) => p.push_joint_state(js).unwrap(),
+            SimMessage::Joints(js) => {
+                let r = admit.joint_state(js, js.header.stamp).unwrap();
+                p.push_joints(r.stamp.to_nanos(), r.joints).unwrap()
+            }
             SimMessage::Reference(ps) => {
                 let (kind, truth) = smp.reference.unwrap();
                 let meas = nalgebra::Vector3::new(ps.point.x, ps.point.y, ps.point.z);
@@ -121,7 +126,8 @@ fn pairing_a_session_keeps_still_readings_and_rejects_moving_ones() {
                 }
                 assert_eq!(ps.header.frame_id, "base_link");
                 truths.push((smp.stamp_ns, kind, smp.true_joints));
-                p.push_point_stamped(ps);
+                let r = admit.reference(ps, ps.header.stamp).unwrap();
+                p.push_reference(r.sample(&ps.header.frame_id)).unwrap();
             }
         }
     }
@@ -131,7 +137,7 @@ fn pairing_a_session_keeps_still_readings_and_rejects_moving_ones() {
     assert!((sigma / 15e-6 - 1.0).abs() < 0.25, "tracker sigma {sigma}");
     let r = p.report().clone();
     assert_eq!(r.paired as usize, still + outliers);
-    assert_eq!(r.rejected_for(Rejection::ArmMoving) as usize, moving);
+    assert_eq!(r.unpaired_for(Unpaired::ArmMoving) as usize, moving);
     assert_eq!(r.pending(), 0);
     let truth = *s.truth();
     for o in p.drain() {
@@ -156,7 +162,7 @@ fn pairing_a_session_keeps_still_readings_and_rejects_moving_ones() {
             }
             Outcome::Rejected { reason, .. } => {
                 assert_eq!(kind, ReadingKind::Moving);
-                assert_eq!(reason, Rejection::ArmMoving);
+                assert_eq!(reason, Unpaired::ArmMoving);
             }
         }
     }

@@ -5,8 +5,8 @@
 
 use super::{ns, secs, Output, Publication, Session, Topic};
 use crate::ingest::{Reject, Rejection};
+use crate::live::config::NodeConfig;
 use crate::model;
-use crate::pairing::ReferenceSample;
 use crate::ros::msgs::{
     Header, JointState, Point, PointStamped, TFMessage, Time, Transform, TransformStamped, Vector3,
 };
@@ -46,26 +46,15 @@ impl Session {
         self.reject(now, topic, r);
     }
 
-    /// The receive clock for the future-stamp check (None when the check is off).
-    pub(super) fn stamp_clock(&self, now: Time) -> Option<Time> {
-        self.cfg.max_stamp_lead.is_finite().then_some(now)
-    }
-
     pub(super) fn on_joint_state(&mut self, now: Time, js: &JointState) {
-        let resets = self.joints.stamps.resets;
-        let q = match self
-            .joints
-            .extract_at(js, self.stamp_clock(now), self.cfg.max_stamp_lead)
-        {
-            Ok(q) => q,
+        let r = match self.admit.joint_state(js, now) {
+            Ok(r) => r,
             Err(r) => return self.reject(now, Topic::JointStates, r),
         };
-        if self.joints.stamps.resets != resets {
-            self.clock_resets += 1;
+        if r.clock_reset {
             self.gather.restart_timeline();
-            // The reference instrument's clock is the same session's: it went back too.
-            self.refs.stamps.restart();
         }
+        let q = r.joints;
         let p = model::position(&self.cal.params, &q);
         if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
             let r = Rejection {
@@ -74,7 +63,7 @@ impl Session {
             };
             return self.reject(now, Topic::JointStates, r);
         }
-        let stamp = js.header.stamp;
+        let stamp = r.stamp;
         self.joints_in.accept(secs(now), stamp.as_secs_f64());
         let header = Header {
             stamp,
@@ -112,19 +101,12 @@ impl Session {
     }
 
     pub(super) fn on_reference(&mut self, now: Time, p: &PointStamped) {
-        match self
-            .refs
-            .check_at(p, self.stamp_clock(now), self.cfg.max_stamp_lead)
-        {
-            Ok((stamp, point)) => {
-                self.refs_in.accept(secs(now), stamp.as_secs_f64());
-                let r = ReferenceSample {
-                    stamp_ns: stamp.to_nanos(),
-                    point,
-                    frame_id: p.header.frame_id.clone(),
-                };
+        match self.admit.reference(p, now) {
+            Ok(reading) => {
+                self.refs_in.accept(secs(now), reading.stamp.as_secs_f64());
+                let r = reading.sample(&p.header.frame_id);
                 if self.cfg.auto_capture {
-                    self.gather.push_reference(r);
+                    let _ = self.gather.push_reference(r); // admitted: finite
                     self.settle(now);
                 } else {
                     self.gather.held = Some(r);
@@ -132,5 +114,15 @@ impl Session {
             }
             Err(r) => self.reject(now, Topic::ReferencePoint, r),
         }
+    }
+}
+
+/// The node's admission rules: its joint names and reference frame, the live stamp rules.
+pub(super) fn admit_options(cfg: &NodeConfig) -> crate::ingest::AdmitOptions {
+    crate::ingest::AdmitOptions {
+        joint_names: cfg.joint_names.clone(),
+        reference_frame: Some(cfg.reference_frame.clone()),
+        max_stamp_lead: cfg.max_stamp_lead,
+        zero_stamp: crate::ingest::ZeroStamp::Reject,
     }
 }

@@ -4,6 +4,7 @@
 //! Times are nanoseconds: stamps on the sources' clock, `now` on the receive clock.
 
 use crate::error::Result;
+use crate::ingest::Reject;
 use crate::observation::ControlPoint;
 use crate::pairing::{Outcome, Pairer, PairingConfig, PairingReport, ReferenceSample};
 use crate::params::Joints;
@@ -63,7 +64,7 @@ impl Gatherer {
 
     /// An admitted joint reading, received at `now_ns`.
     pub fn push_joints(&mut self, stamp_ns: i64, q: Joints, now_ns: i64) {
-        // Admitted readings never go back; an equal stamp is not buffered twice.
+        // Admitted readings are finite and never go back.
         let _ = self.pairer.push_joints(stamp_ns, q);
         self.last_joint = Some((stamp_ns, now_ns));
     }
@@ -75,9 +76,9 @@ impl Gatherer {
         self.held = None;
     }
 
-    /// An admitted reference reading, to be paired.
-    pub fn push_reference(&mut self, r: ReferenceSample) {
-        self.pairer.push_reference(r);
+    /// An admitted reference reading, to be paired (a non-finite one is refused).
+    pub fn push_reference(&mut self, r: ReferenceSample) -> std::result::Result<(), Reject> {
+        self.pairer.push_reference(r)
     }
 
     /// Settles references whose window has passed on the joints' clock (the newest joint

@@ -5,7 +5,7 @@
 use super::{secs, Session};
 use crate::calib;
 use crate::live::diagnostics::{self, kv};
-use crate::pairing::Rejection;
+use crate::pairing::Unpaired;
 use crate::ros::msgs::{DiagnosticArray, Header, Time};
 
 /// Reporting state: when diagnostics are due, the rejection totals at the last report, and
@@ -89,7 +89,7 @@ impl Session {
         self.health.joints_rejected_base = rejected_now;
         let mut jv = self.joints_in.key_values("", rate, lag);
         jv.push(kv("age_s", age_text(self.joints_in.age(t))));
-        jv.push(kv("clock_resets", self.clock_resets.to_string()));
+        jv.push(kv("clock_resets", self.admit.clock_resets.to_string()));
         jv.push(kv("publish_failures", self.publish_failures.to_string()));
 
         let (rrate, rlag) = self.refs_in.roll(t);
@@ -108,7 +108,7 @@ impl Session {
         let report = self.gather.report();
         rv.push(kv("paired", report.paired.to_string()));
         rv.push(kv("pending", report.pending().to_string()));
-        for (r, n) in Rejection::ALL.iter().zip(report.rejected) {
+        for (r, n) in Unpaired::ALL.iter().zip(report.unpaired) {
             rv.push(kv(format!("unpaired_{}", r.name()), n.to_string()));
         }
 

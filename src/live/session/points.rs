@@ -100,7 +100,7 @@ impl Session {
             );
         } else if let Some(r) = self.gather.held.take() {
             self.pending_captures.push((id, r.stamp_ns));
-            self.gather.push_reference(r);
+            let _ = self.gather.push_reference(r); // admitted: finite
             self.settle(now);
         } else {
             self.trigger_reply(
