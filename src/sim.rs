@@ -21,11 +21,11 @@ use rand::{Rng, SeedableRng};
 use std::f64::consts::PI;
 
 /// The tracker's frame: the arm's base frame.
-pub const DEFAULT_FRAME: &str = "base_link";
+pub const DEFAULT_FRAME: &str = crate::defaults::BASE_FRAME;
 /// Joint topic.
-pub const JOINT_TOPIC: &str = "/joint_states";
+pub const JOINT_TOPIC: &str = crate::defaults::JOINT_TOPIC;
 /// Reference topic.
-pub const REFERENCE_TOPIC: &str = "/reference_point";
+pub const REFERENCE_TOPIC: &str = crate::defaults::REFERENCE_TOPIC;
 /// Default session start: 2026-01-01T00:00:00Z (ns since the epoch).
 pub const DEFAULT_START_NS: i64 = 1_767_225_600_000_000_000;
 

@@ -347,8 +347,8 @@ mod tests {
         let p = Params::from_array([0.1; 24]);
         let mut n = UrdfNames {
             robot: "arm".into(),
-            base_frame: "base_link".into(),
-            probe_frame: "probe".into(),
+            base_frame: crate::defaults::BASE_FRAME.into(),
+            probe_frame: crate::defaults::PROBE_FRAME.into(),
             joint_names: vec!["a".into(), "b".into()],
         };
         assert!(to_urdf(&p, &JointLimits::DEFAULT, &n, "x")

@@ -25,7 +25,7 @@ pub struct Args {
     pairing: super::points::BagPairingArgs,
     /// Method: default (multi-start + least-squares polish), ga (the paper's GA),
     /// gn (the paper's Gauss–Newton iteration), lm (Levenberg–Marquardt).
-    #[arg(long, default_value = "default")]
+    #[arg(long, default_value = armcmm::defaults::CALIBRATION_METHOD)]
     method: Method,
     /// Seed of the random generator (ga, default): equal seeds give identical runs.
     #[arg(long, default_value_t = 0)]

@@ -2,7 +2,6 @@
 //! make. DDS-free, so the rules are tested without a network.
 
 use crate::error::{Error, Result};
-use crate::params::JOINT_NAMES;
 use crate::ros::args::ParamValue;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -96,33 +95,34 @@ pub fn check_arm_id(
     }
 }
 
-/// Every declared parameter with its default, in declaration order.
+/// Every declared parameter with its default ([`crate::defaults`]), in declaration order.
 pub fn declared() -> Vec<(&'static str, ParamValue)> {
+    use crate::defaults as d;
     use ParamValue::*;
     vec![
         ("calibration_file", String("".into())),
-        ("base_frame", String("base_link".into())),
-        ("probe_frame", String("probe".into())),
+        ("base_frame", String(d::BASE_FRAME.into())),
+        ("probe_frame", String(d::PROBE_FRAME.into())),
         (
             "joint_names",
-            StringArray(JOINT_NAMES.iter().map(|s| s.to_string()).collect()),
+            StringArray(d::JOINT_NAMES.iter().map(|s| s.to_string()).collect()),
         ),
         ("service_mapping", String("enhanced".into())),
         ("reference_frame", String("".into())),
         ("auto_capture", Bool(true)),
         ("points_file", String("".into())),
         ("publish_tf", Bool(true)),
-        ("diagnostics_period", Double(1.0)),
-        ("warn_throttle_period", Double(5.0)),
-        ("pairing.window", Double(0.05)),
-        ("pairing.speed_limit", Double(0.002)),
-        ("pairing.history", Double(10.0)),
-        ("calibration.method", String("default".into())),
+        ("diagnostics_period", Double(d::DIAGNOSTICS_PERIOD)),
+        ("warn_throttle_period", Double(d::WARN_THROTTLE_PERIOD)),
+        ("pairing.window", Double(d::PAIRING_WINDOW)),
+        ("pairing.speed_limit", Double(d::PAIRING_SPEED_LIMIT)),
+        ("pairing.history", Double(d::PAIRING_HISTORY)),
+        ("calibration.method", String(d::CALIBRATION_METHOD.into())),
         ("calibration.seed", Integer(1)),
         ("arm_id", String("".into())),
-        ("max_stamp_lead", Double(0.0)),
-        ("joint_timeout", Double(1.0)),
-        ("reference_timeout", Double(30.0)),
+        ("max_stamp_lead", Double(0.0)), // 0: off (d::MAX_STAMP_LEAD)
+        ("joint_timeout", Double(d::JOINT_TIMEOUT)),
+        ("reference_timeout", Double(d::REFERENCE_TIMEOUT)),
     ]
 }
 
