@@ -7,10 +7,17 @@
 //! anything else a string); `-p` overrides win over parameter files, later files over
 //! earlier ones.
 
+mod names;
+mod params_file;
+
+pub use names::resolve_name;
+pub use params_file::parse_params_file;
+
 use crate::error::{Error, Result};
+use names::{fully_qualified, validate_base_name, validate_namespace};
 use serde_norway::Value;
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// A ROS 2 parameter value (the types `ros2 param` knows).
 #[derive(Debug, Clone, PartialEq)]
@@ -349,198 +356,6 @@ impl RosArgs {
     }
 }
 
-fn fully_qualified(ns: &str, node: &str) -> String {
-    if ns == "/" {
-        format!("/{node}")
-    } else {
-        format!("{ns}/{node}")
-    }
-}
-
-fn validate_token(t: &str, what: &str, full: &str) -> Result<()> {
-    if t.is_empty() {
-        return Err(Error::Invalid(format!("{what} `{full}` has an empty part")));
-    }
-    if t.starts_with(|c: char| c.is_ascii_digit()) {
-        return Err(Error::Invalid(format!(
-            "{what} `{full}`: `{t}` starts with a digit"
-        )));
-    }
-    if !t.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') || t.contains("__") {
-        return Err(Error::Invalid(format!(
-            "{what} `{full}`: `{t}` may hold only letters, digits and single underscores"
-        )));
-    }
-    Ok(())
-}
-
-fn validate_namespace(ns: &str) -> Result<()> {
-    if ns == "/" {
-        return Ok(());
-    }
-    let Some(rest) = ns.strip_prefix('/') else {
-        return Err(Error::Invalid(format!("namespace `{ns}` must be absolute")));
-    };
-    for t in rest.split('/') {
-        validate_token(t, "namespace", ns)?;
-    }
-    Ok(())
-}
-
-fn validate_base_name(n: &str) -> Result<()> {
-    validate_token(n, "node name", n)
-}
-
-/// Expands `name` (relative `a/b`, absolute `/a/b` or private `~/a`) for the node `node` in
-/// namespace `ns`, and checks it is a valid ROS 2 name.
-pub fn resolve_name(name: &str, ns: &str, node: &str) -> Result<String> {
-    validate_namespace(ns)?;
-    validate_base_name(node)?;
-    let base = |s: &str| {
-        if s == "/" {
-            String::new()
-        } else {
-            s.to_string()
-        }
-    };
-    let full = if name == "~" {
-        fully_qualified(ns, node)
-    } else if let Some(rest) = name.strip_prefix("~/") {
-        format!("{}/{rest}", fully_qualified(ns, node))
-    } else if name.starts_with('/') {
-        name.to_string()
-    } else {
-        format!("{}/{name}", base(ns))
-    };
-    let body = full.strip_prefix('/').unwrap_or(&full);
-    if body.is_empty() || full.ends_with('/') {
-        return Err(Error::Invalid(format!(
-            "name `{name}` is empty or ends in `/`"
-        )));
-    }
-    for t in body.split('/') {
-        validate_token(t, "name", name)?;
-    }
-    Ok(full)
-}
-
-/// Matches a parameter-file node key (`/**`, `/ns/node`, `node`, `/**/node`, `/ns/*`)
-/// against the fully qualified node name.
-fn key_matches(key: &str, fq: &str) -> bool {
-    let key = if key.starts_with('/') {
-        key.to_string()
-    } else {
-        format!("/{key}")
-    };
-    fn glob(p: &[&str], n: &[&str]) -> bool {
-        match (p.first(), n.first()) {
-            (None, None) => true,
-            (Some(&"**"), _) => glob(&p[1..], n) || (!n.is_empty() && glob(p, &n[1..])),
-            (Some(&"*"), Some(_)) => glob(&p[1..], &n[1..]),
-            (Some(a), Some(b)) if a == b => glob(&p[1..], &n[1..]),
-            _ => false,
-        }
-    }
-    let p: Vec<&str> = key[1..].split('/').collect();
-    let n: Vec<&str> = fq[1..].split('/').collect();
-    glob(&p, &n)
-}
-
-fn flatten(
-    prefix: &str,
-    v: &Value,
-    path: &Path,
-    out: &mut Vec<(String, ParamValue)>,
-) -> Result<()> {
-    match v {
-        Value::Mapping(m) => {
-            for (k, v) in m {
-                let key = match k {
-                    Value::String(s) => s.clone(),
-                    other => {
-                        return Err(Error::Invalid(format!(
-                            "{}: parameter key {other:?} is not a string",
-                            path.display()
-                        )))
-                    }
-                };
-                let name = if prefix.is_empty() {
-                    key
-                } else {
-                    format!("{prefix}.{key}")
-                };
-                flatten(&name, v, path, out)?;
-            }
-            Ok(())
-        }
-        _ => {
-            let pv = ParamValue::from_yaml(v).ok_or_else(|| {
-                Error::Invalid(format!(
-                    "{}: parameter `{prefix}`: {v:?} is not a bool, integer, double, string or a flat list of one of those",
-                    path.display()
-                ))
-            })?;
-            out.push((prefix.to_string(), pv));
-            Ok(())
-        }
-    }
-}
-
-/// Reads a ROS 2 parameter file (`node_key: {ros__parameters: {...}}`, node keys possibly
-/// nested as namespaces) and returns, in file order, the parameters of every section that
-/// applies to the node `fq` (e.g. `/arm1/armcmm`).
-pub fn parse_params_file(text: &str, path: &Path, fq: &str) -> Result<Vec<(String, ParamValue)>> {
-    let bad = |m: String| Error::Invalid(format!("{}: {m}", path.display()));
-    let root: Value =
-        serde_norway::from_str(text).map_err(|e| bad(format!("not valid YAML: {e}")))?;
-    let Value::Mapping(root) = root else {
-        return Err(bad(
-            "expected a mapping of node names to `ros__parameters:`".into(),
-        ));
-    };
-    let mut out = Vec::new();
-    fn walk(
-        prefix: &str,
-        m: &serde_norway::Mapping,
-        path: &Path,
-        fq: &str,
-        out: &mut Vec<(String, ParamValue)>,
-    ) -> Result<()> {
-        for (k, v) in m {
-            let Value::String(key) = k else {
-                return Err(Error::Invalid(format!(
-                    "{}: node key {k:?} is not a string",
-                    path.display()
-                )));
-            };
-            if key == "ros__parameters" {
-                if key_matches(if prefix.is_empty() { "/" } else { prefix }, fq) {
-                    if !matches!(v, Value::Mapping(_)) {
-                        return Err(Error::Invalid(format!(
-                            "{}: `{prefix}: ros__parameters:` must be a mapping",
-                            path.display()
-                        )));
-                    }
-                    flatten("", v, path, out)?;
-                }
-                continue;
-            }
-            let Value::Mapping(inner) = v else {
-                return Err(Error::Invalid(format!(
-                    "{}: `{key}` must hold `ros__parameters:` (a mapping)",
-                    path.display()
-                )));
-            };
-            let trimmed = key.trim_matches('/');
-            let next = format!("{prefix}/{trimmed}");
-            walk(&next, inner, path, fq, out)?;
-        }
-        Ok(())
-    }
-    walk("", &root, path, fq, &mut out)?;
-    Ok(out)
-}
-
 /// Reads `ROS_DOMAIN_ID` (unset or empty: 0). Valid ids are 0..=232 (the default RTPS
 /// port mapping stops there).
 pub fn domain_id(var: Option<&str>) -> Result<u16> {
@@ -558,6 +373,7 @@ pub fn domain_id(var: Option<&str>) -> Result<u16> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::path::Path;
 
     fn p(args: &[&str]) -> RosArgs {
         RosArgs::parse(args).unwrap()
