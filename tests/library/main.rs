@@ -1,4 +1,4 @@
-//! The library's integration tests: the model (scalar and batch), the calibration file, the calibration engine (against scipy), admission (one verdict live, from a bag and in replay), pairing, the simulator, the live session, the ROS argument and message rules, DDS Security's start rules, the interface package and the fuzz corpus.
+//! The library's integration tests: the model (scalar and batch), the calibration file, the calibration engine (against scipy), admission (one verdict live, from a bag and in replay), pairing, the simulator, the live session, the ROS argument and message rules, DDS Security's start rules, the interface package, the fuzz corpus and the library standing without the node and the CLI.
 
 #[path = "../support/mod.rs"]
 mod support;
@@ -10,6 +10,7 @@ mod calibrate;
 mod csv;
 mod fuzz_corpus;
 mod interfaces;
+mod layering;
 mod model;
 mod pairing;
 mod props;
