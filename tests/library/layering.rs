@@ -23,7 +23,15 @@ const FEATURE_ONLY: [&str; 9] = [
 fn tree(extra: &[&str]) -> BTreeSet<String> {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let o = Command::new(cargo)
-        .args(["tree", "--offline", "--locked", "-e", "normal", "--prefix", "none"])
+        .args([
+            "tree",
+            "--offline",
+            "--locked",
+            "-e",
+            "normal",
+            "--prefix",
+            "none",
+        ])
         .args(extra)
         .arg("--manifest-path")
         .arg(common::repo().join("Cargo.toml"))
@@ -67,7 +75,10 @@ fn the_fuzz_crate_depends_on_the_library_alone_without_features() {
         .filter(|l| !l.is_empty() && !l.starts_with('#'))
         .collect();
     assert_eq!(deps.len(), 2, "{deps:?}");
-    assert!(deps.iter().any(|l| l.starts_with("libfuzzer-sys")), "{deps:?}");
+    assert!(
+        deps.iter().any(|l| l.starts_with("libfuzzer-sys")),
+        "{deps:?}"
+    );
     let lib = deps
         .iter()
         .find(|l| l.starts_with("armcmm"))
@@ -84,6 +95,9 @@ fn the_fuzz_crate_depends_on_the_library_alone_without_features() {
         .filter_map(|l| l.strip_suffix('"'))
         .collect();
     assert!(names.contains("armcmm") && names.contains("libfuzzer-sys"));
-    let found: Vec<_> = FEATURE_ONLY.iter().filter(|c| names.contains(**c)).collect();
+    let found: Vec<_> = FEATURE_ONLY
+        .iter()
+        .filter(|c| names.contains(**c))
+        .collect();
     assert!(found.is_empty(), "fuzz/Cargo.lock holds {found:?}");
 }
