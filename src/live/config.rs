@@ -2,7 +2,6 @@
 //! make. DDS-free, so the rules are tested without a network.
 
 use crate::error::{Error, Result};
-use crate::params::JOINT_NAMES;
 use crate::ros::args::ParamValue;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
@@ -79,7 +78,9 @@ pub fn check_arm_id(
     let found = cal.metadata.get("arm_id").map(|v| match v {
         serde_norway::Value::String(s) => s.clone(),
         serde_norway::Value::Number(n) => n.to_string(),
-        other => format!("{other:?}"),
+        other => serde_norway::to_string(other)
+            .map(|s| s.trim().to_string())
+            .unwrap_or_default(),
     });
     match found {
         Some(f) if f == arm_id => Ok(()),
@@ -96,33 +97,34 @@ pub fn check_arm_id(
     }
 }
 
-/// Every declared parameter with its default, in declaration order.
+/// Every declared parameter with its default ([`crate::defaults`]), in declaration order.
 pub fn declared() -> Vec<(&'static str, ParamValue)> {
+    use crate::defaults as d;
     use ParamValue::*;
     vec![
         ("calibration_file", String("".into())),
-        ("base_frame", String("base_link".into())),
-        ("probe_frame", String("probe".into())),
+        ("base_frame", String(d::BASE_FRAME.into())),
+        ("probe_frame", String(d::PROBE_FRAME.into())),
         (
             "joint_names",
-            StringArray(JOINT_NAMES.iter().map(|s| s.to_string()).collect()),
+            StringArray(d::JOINT_NAMES.iter().map(|s| s.to_string()).collect()),
         ),
         ("service_mapping", String("enhanced".into())),
         ("reference_frame", String("".into())),
         ("auto_capture", Bool(true)),
         ("points_file", String("".into())),
         ("publish_tf", Bool(true)),
-        ("diagnostics_period", Double(1.0)),
-        ("warn_throttle_period", Double(5.0)),
-        ("pairing.window", Double(0.05)),
-        ("pairing.speed_limit", Double(0.002)),
-        ("pairing.history", Double(10.0)),
-        ("calibration.method", String("default".into())),
+        ("diagnostics_period", Double(d::DIAGNOSTICS_PERIOD)),
+        ("warn_throttle_period", Double(d::WARN_THROTTLE_PERIOD)),
+        ("pairing.window", Double(d::PAIRING_WINDOW)),
+        ("pairing.speed_limit", Double(d::PAIRING_SPEED_LIMIT)),
+        ("pairing.history", Double(d::PAIRING_HISTORY)),
+        ("calibration.method", String(d::CALIBRATION_METHOD.into())),
         ("calibration.seed", Integer(1)),
         ("arm_id", String("".into())),
-        ("max_stamp_lead", Double(0.0)),
-        ("joint_timeout", Double(1.0)),
-        ("reference_timeout", Double(30.0)),
+        ("max_stamp_lead", Double(0.0)), // 0: off (d::MAX_STAMP_LEAD)
+        ("joint_timeout", Double(d::JOINT_TIMEOUT)),
+        ("reference_timeout", Double(d::REFERENCE_TIMEOUT)),
     ]
 }
 
@@ -160,12 +162,34 @@ pub fn coerce(name: &str, default: &ParamValue, v: &ParamValue) -> Result<ParamV
         (a, b) if std::mem::discriminant(a) == std::mem::discriminant(b) => b.clone(),
         _ => {
             return Err(Error::Invalid(format!(
-                "parameter `{name}`: expected a {}, got a {} ({v:?})",
+                "parameter `{name}`: expected a {}, got a {} ({})",
                 default.type_name(),
-                v.type_name()
+                v.type_name(),
+                shown(Some(v))
             )))
         }
     })
+}
+
+/// A parameter value as it is written on a command line (`-p name:=value`), or
+/// `nothing`.
+fn shown(v: Option<&ParamValue>) -> std::string::String {
+    use ParamValue::*;
+    fn list<T: std::fmt::Display>(a: &[T]) -> std::string::String {
+        let items: Vec<std::string::String> = a.iter().map(|x| x.to_string()).collect();
+        format!("[{}]", items.join(", "))
+    }
+    match v {
+        None => "nothing".into(),
+        Some(Bool(b)) => b.to_string(),
+        Some(Integer(i)) => i.to_string(),
+        Some(Double(d)) => d.to_string(),
+        Some(String(s)) => format!("`{s}`"),
+        Some(BoolArray(a)) => list(a),
+        Some(IntegerArray(a)) => list(a),
+        Some(DoubleArray(a)) => list(a),
+        Some(StringArray(a)) => list(a),
+    }
 }
 
 fn get<'a>(params: &'a [(&'static str, ParamValue)], name: &str) -> Option<&'a ParamValue> {
@@ -176,7 +200,8 @@ fn string(params: &[(&'static str, ParamValue)], name: &str) -> Result<String> {
     match get(params, name) {
         Some(ParamValue::String(s)) => Ok(s.clone()),
         other => Err(Error::Invalid(format!(
-            "parameter `{name}`: expected a string, got {other:?}"
+            "parameter `{name}`: expected a string, got {}",
+            shown(other)
         ))),
     }
 }
@@ -185,7 +210,8 @@ fn boolean(params: &[(&'static str, ParamValue)], name: &str) -> Result<bool> {
     match get(params, name) {
         Some(ParamValue::Bool(b)) => Ok(*b),
         other => Err(Error::Invalid(format!(
-            "parameter `{name}`: expected a bool, got {other:?}"
+            "parameter `{name}`: expected a bool, got {}",
+            shown(other)
         ))),
     }
 }
@@ -194,8 +220,8 @@ fn positive(params: &[(&'static str, ParamValue)], name: &str) -> Result<f64> {
     match get(params, name).and_then(ParamValue::as_f64) {
         Some(v) if v.is_finite() && v > 0.0 => Ok(v),
         _ => Err(Error::Invalid(format!(
-            "parameter `{name}`: expected a positive number, got {:?}",
-            get(params, name)
+            "parameter `{name}`: expected a positive number, got {}",
+            shown(get(params, name))
         ))),
     }
 }
@@ -216,7 +242,8 @@ impl NodeConfig {
             Some(ParamValue::StringArray(a)) => a.clone(),
             other => {
                 return Err(Error::Invalid(format!(
-                    "parameter `joint_names`: expected a string array, got {other:?}"
+                    "parameter `joint_names`: expected a string array, got {}",
+                    shown(other)
                 )))
             }
         };
@@ -256,7 +283,8 @@ impl NodeConfig {
             Some(ParamValue::Integer(i)) if *i >= 0 => *i as u64,
             other => {
                 return Err(Error::Invalid(format!(
-                    "parameter `calibration.seed`: expected a non-negative integer, got {other:?}"
+                    "parameter `calibration.seed`: expected a non-negative integer, got {}",
+                    shown(other)
                 )))
             }
         };
@@ -283,7 +311,8 @@ impl NodeConfig {
                 Some(v) if v.is_finite() && v > 0.0 => v,
                 other => {
                     return Err(Error::Invalid(format!(
-                        "parameter `max_stamp_lead`: expected 0 (off) or a positive number of seconds, got {other:?}"
+                        "parameter `max_stamp_lead`: expected 0 (off) or a positive number of seconds, got {}",
+                        other.map_or("nothing".into(), |v| v.to_string())
                     )))
                 }
             },
