@@ -351,6 +351,17 @@ impl Pairer {
         &self.cfg
     }
 
+    /// Changes the window, speed limit and history (validated first; on error nothing
+    /// changes). The joint samples and waiting references are kept; references are judged
+    /// by the new parameters from now on.
+    pub fn reconfigure(&mut self, cfg: PairingConfig) -> Result<()> {
+        cfg.validate()?;
+        self.window_ns = (cfg.window * 1e9).round() as i64;
+        self.history_ns = (cfg.history * 1e9).round() as i64;
+        self.cfg = cfg;
+        Ok(())
+    }
+
     /// The counts so far.
     pub fn report(&self) -> &PairingReport {
         &self.report

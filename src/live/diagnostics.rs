@@ -21,6 +21,11 @@ impl Throttle {
         }
     }
 
+    /// Changes the period; warnings already held back stay counted.
+    pub fn set_period(&mut self, period: f64) {
+        self.period = period;
+    }
+
     /// `Some(n)` if a warning for `key` may be logged now (`n` = how many were held back
     /// since the last one), `None` if it must be held back.
     pub fn allow(&mut self, key: &str, now: f64) -> Option<u64> {

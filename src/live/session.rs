@@ -325,6 +325,60 @@ impl Session {
         self.out.pop_front()
     }
 
+    /// Changes the parameters that may change while running (see
+    /// [`crate::live::descriptors`]): `auto_capture`, pairing, calibration method and seed,
+    /// diagnostics period, warning throttle, stamp lead and timeouts. They take effect with
+    /// the next input; a reference reading held for `~/capture_point` is paired at once when
+    /// `auto_capture` turns on. `cfg` must differ from the configuration in use in those
+    /// only; otherwise nothing changes and the error names the first that differs.
+    pub fn reconfigure(&mut self, now: Time, cfg: NodeConfig) -> Result<()> {
+        let old = &self.cfg;
+        let fixed = [
+            (
+                "calibration_file",
+                old.calibration_file == cfg.calibration_file,
+            ),
+            ("base_frame", old.base_frame == cfg.base_frame),
+            ("probe_frame", old.probe_frame == cfg.probe_frame),
+            ("joint_names", old.joint_names == cfg.joint_names),
+            (
+                "service_mapping",
+                old.service_mapping == cfg.service_mapping,
+            ),
+            (
+                "reference_frame",
+                old.reference_frame == cfg.reference_frame,
+            ),
+            ("points_file", old.points_file == cfg.points_file),
+            ("publish_tf", old.publish_tf == cfg.publish_tf),
+            ("arm_id", old.arm_id == cfg.arm_id),
+        ];
+        if let Some((name, _)) = fixed.iter().find(|(_, same)| !same) {
+            return Err(crate::error::Error::Invalid(format!(
+                "parameter `{name}` cannot change while the node runs"
+            )));
+        }
+        let pairing = PairingConfig {
+            window: cfg.pairing_window,
+            speed_limit: cfg.pairing_speed_limit,
+            history: cfg.pairing_history,
+            ..self.gather.pairing_config().clone()
+        };
+        self.gather.reconfigure(pairing)?;
+        self.throttle.set_period(cfg.warn_period);
+        self.health
+            .reschedule(ns(now), health::period_ns(cfg.diagnostics_period));
+        let capture_on = cfg.auto_capture && !self.cfg.auto_capture;
+        self.cfg = cfg;
+        if capture_on {
+            if let Some(r) = self.gather.held.take() {
+                self.gather.push_reference(r);
+                self.settle(now);
+            }
+        }
+        Ok(())
+    }
+
     /// Names the node in the diagnostic statuses (`hardware_id`; default `/armcmm`).
     pub fn set_hardware_id(&mut self, id: impl Into<String>) {
         self.hardware_id = id.into();

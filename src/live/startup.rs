@@ -24,6 +24,8 @@ pub struct Startup {
     pub cal: CalibrationFile,
     /// The DDS domain.
     pub domain_id: u16,
+    /// `use_sim_time` as given (default false); the node keeps the system clock either way.
+    pub use_sim_time: bool,
 }
 
 impl Startup {
@@ -43,6 +45,16 @@ impl Startup {
         }
         let (ns, name) = ros.node_identity("/", NODE_NAME);
         let given = ros.parameters(&ns, &name)?;
+        let use_sim_time = match given.get("use_sim_time") {
+            None => false,
+            Some(ParamValue::Bool(b)) => *b,
+            Some(v) => {
+                return Err(Error::Invalid(format!(
+                    "parameter `use_sim_time`: expected a bool, got a {}",
+                    v.type_name()
+                )))
+            }
+        };
         let (params, unknown) = config::merge(&given)?;
         for u in unknown {
             log::warn!("parameter `{u}` is not one of this node's; ignored");
@@ -69,6 +81,7 @@ impl Startup {
             cfg,
             cal,
             domain_id,
+            use_sim_time,
         })
     }
 }

@@ -4,18 +4,20 @@
 //! feeds the session its inputs and carries out its outputs.
 //!
 //! Runtime: one thread runs the message loop (`futures::executor::block_on` over
-//! `select_biased!`, joint states first), one runs the ros2-client Spinner (parameter
-//! services, discovery), a timer thread sends ticks, a worker thread runs a calibration
+//! `select_biased!`, joint states first; it also answers the parameter services, see
+//! [`params`]), one runs the ros2-client Spinner (discovery), a timer thread sends ticks, a worker thread runs a calibration
 //! job, and the SIGINT/SIGTERM handler (the `ctrlc` crate) sends a shutdown event into the
 //! same channel.
 
 mod calibration;
 pub mod demo;
+mod params;
 mod secure;
 mod wire;
 
 use anyhow::{anyhow, Context as _};
 use armcmm::live::config::{self, NODE_NAME};
+use armcmm::live::parameters::ParameterTable;
 use armcmm::live::session::{Input, Output, Publication, Reply, RequestId, Resume, Topic};
 use armcmm::live::startup::Startup;
 use armcmm::live::Session;
@@ -157,6 +159,7 @@ pub fn run(raw: Vec<String>) -> anyhow::Result<()> {
         cfg,
         cal,
         domain_id,
+        use_sim_time,
     } = Startup::resolve(&raw, std::env::var("ROS_DOMAIN_ID").ok().as_deref())?;
     let resume = Resume::read(&cfg, &cal)?;
     let mut session = Session::new(cfg, cal, resume, now())?;
@@ -184,20 +187,22 @@ pub fn run(raw: Vec<String>) -> anyhow::Result<()> {
         .iter()
         .map(|(n, v)| (n.to_string(), to_ros(v)))
         .collect();
-    let mut options = NodeOptions::new().enable_rosout(true);
+    // The parameter services are the node's own (`params`); ros2-client's store only
+    // announces changes on /parameter_events.
+    let mut options = NodeOptions::new()
+        .enable_rosout(true)
+        .start_parameter_services(false)
+        .declare_parameter(
+            "use_sim_time",
+            ros2_client::ParameterValue::Boolean(use_sim_time),
+        );
     for (n, v) in &initial {
         options = options.declare_parameter(n, v.clone());
     }
-    let frozen = initial.clone();
-    options = options.parameter_validator(Box::new(move |name, value| {
-        match frozen.iter().find(|(n, _)| n == name) {
-            Some((_, v)) if v == value => Ok(()),
-            Some(_) => Err(format!(
-                "parameter `{name}` is read-only while the node runs; restart with -p {name}:=..."
-            )),
-            None => Ok(()),
-        }
-    }));
+    let mut table = ParameterTable::new(
+        params.clone(),
+        vec![ParameterTable::use_sim_time(use_sim_time)],
+    );
     let node_name = NodeName::new(&ns, &name).map_err(|e| anyhow!("node name: {e:?}"))?;
     let mut node = context
         .new_node(node_name, options)
@@ -284,6 +289,7 @@ pub fn run(raw: Vec<String>) -> anyhow::Result<()> {
             service_qos(),
         )
         .map_err(|e| anyhow!("service ~/calibrate: {e:?}"))?;
+    let param_servers = params::ParamServers::create(&mut node, mapping, &resolve)?;
     let progress_topic = node
         .create_topic(
             &resolve("~/calibration_progress")?,
@@ -295,7 +301,7 @@ pub fn run(raw: Vec<String>) -> anyhow::Result<()> {
         .create_publisher(&progress_topic, Some(reliable_publisher(10)))
         .map_err(|e| anyhow!("publisher ~/calibration_progress: {e:?}"))?;
 
-    // The Spinner serves parameters and discovery; it must be polled.
+    // The Spinner serves discovery; it must be polled.
     let spinner = node
         .spinner()
         .map_err(|e| anyhow!("cannot create the spinner: {e:?}"))?;
@@ -352,6 +358,7 @@ pub fn run(raw: Vec<String>) -> anyhow::Result<()> {
         let mut capture_stream = ep.capture.receive_request_stream();
         let mut clear_stream = ep.clear.receive_request_stream();
         let mut calibrate_stream = ep.calibrate.receive_request_stream();
+        let mut param_stream = param_servers.requests().fuse();
         futures::pin_mut!(js_stream, ref_stream, events);
         loop {
             futures::select_biased! {
@@ -383,6 +390,9 @@ pub fn run(raw: Vec<String>) -> anyhow::Result<()> {
                     }
                     Err(e) => log::warn!("~/calibrate: bad request: {e:?}"),
                 },
+                req = param_stream.select_next_some() => {
+                    param_servers.handle(req, &mut table, &mut session, &node, now())
+                }
                 ev = events.next() => match ev {
                     Some(Event::Tick) => session.handle(now(), Input::Tick),
                     Some(Event::CalibrationProgress(line)) => {
@@ -402,6 +412,7 @@ pub fn run(raw: Vec<String>) -> anyhow::Result<()> {
         }
     });
     drop(endpoints);
+    drop(param_servers);
     drop(node); // stops the spinner
     drop(events_tx);
     let _ = spin_thread.join();

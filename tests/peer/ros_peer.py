@@ -10,6 +10,9 @@ order:
   {"op": "call", "service": "clear_points", "type": "trigger"}
   {"op": "call", "service": "calibrate", "type": "calibrate", "method": "default",
    "apply": true, "timeout": 120}
+  {"op": "call", "service": "get_parameters", "type": "get_parameters", "names": [..]}
+  {"op": "call", "service": "set_parameters", "type": "set_parameters",
+   "values": {name: bool|int|float|str}}
   {"op": "stream", "file": "msgs.jsonl", "rate": 2000, "expect": N, "timeout": 30}
       publish every line ({"t": "js", "sec", "nanosec", "name", "position", ...} or
       {"t": "ref", "sec", "nanosec", "frame", "x", "y", "z"}) at `rate` Hz, then wait until
@@ -188,6 +191,86 @@ class CalibrateResponse(
     unidentifiable: sequence[str]
 
 
+@dataclass
+class ParameterValue(IdlStruct, typename="rcl_interfaces::msg::dds_::ParameterValue_"):
+    type: uint8
+    bool_value: bool
+    integer_value: int64
+    double_value: float64
+    string_value: str
+    byte_array_value: sequence[uint8]
+    bool_array_value: sequence[bool]
+    integer_array_value: sequence[int64]
+    double_array_value: sequence[float64]
+    string_array_value: sequence[str]
+
+
+@dataclass
+class Parameter(IdlStruct, typename="rcl_interfaces::msg::dds_::Parameter_"):
+    name: str
+    value: ParameterValue
+
+
+@dataclass
+class SetParametersResult(IdlStruct, typename="rcl_interfaces::msg::dds_::SetParametersResult_"):
+    successful: bool
+    reason: str
+
+
+@dataclass
+class GetParametersRequest(IdlStruct, typename="rcl_interfaces::srv::dds_::GetParameters_Request_"):
+    client_guid: uint64
+    seq: int64
+    names: sequence[str]
+
+
+@dataclass
+class GetParametersResponse(
+    IdlStruct, typename="rcl_interfaces::srv::dds_::GetParameters_Response_"
+):
+    client_guid: uint64
+    seq: int64
+    values: sequence[ParameterValue]
+
+
+@dataclass
+class SetParametersRequest(IdlStruct, typename="rcl_interfaces::srv::dds_::SetParameters_Request_"):
+    client_guid: uint64
+    seq: int64
+    parameters: sequence[Parameter]
+
+
+@dataclass
+class SetParametersResponse(
+    IdlStruct, typename="rcl_interfaces::srv::dds_::SetParameters_Response_"
+):
+    client_guid: uint64
+    seq: int64
+    results: sequence[SetParametersResult]
+
+
+def param_value(v):
+    """A Python value as an rcl_interfaces ParameterValue (bool, int, float, str)."""
+    pv = dict(type=0, bool_value=False, integer_value=0, double_value=0.0, string_value="",
+              byte_array_value=[], bool_array_value=[], integer_array_value=[],
+              double_array_value=[], string_array_value=[])
+    if isinstance(v, bool):
+        pv.update(type=1, bool_value=v)
+    elif isinstance(v, int):
+        pv.update(type=2, integer_value=v)
+    elif isinstance(v, float):
+        pv.update(type=3, double_value=v)
+    else:
+        pv.update(type=4, string_value=str(v))
+    return ParameterValue(**pv)
+
+
+def param_json(v):
+    value = {1: v.bool_value, 2: v.integer_value, 3: repr(v.double_value), 4: v.string_value,
+             9: list(v.string_array_value)}.get(v.type)
+    return {"type": v.type, "value": value}
+
+
 XCDR1 = Policy.DataRepresentation(use_cdrv0_representation=True)
 
 
@@ -290,6 +373,8 @@ class Peer:
             req_t, resp_t = {
                 "trigger": (TriggerRequest, TriggerResponse),
                 "calibrate": (CalibrateRequest, CalibrateResponse),
+                "get_parameters": (GetParametersRequest, GetParametersResponse),
+                "set_parameters": (SetParametersRequest, SetParametersResponse),
             }[kind]
             w = DataWriter(self.dp, Topic(self.dp, "rq" + full + "Request", req_t), qos_reliable())
             r = DataReader(self.dp, Topic(self.dp, "rr" + full + "Reply", resp_t), qos=qos_reliable())
@@ -313,6 +398,10 @@ class Peer:
         fields = {}
         if step["type"] == "trigger":
             fields["structure_needs_at_least_one_member"] = 0
+        elif step["type"] == "get_parameters":
+            fields["names"] = step["names"]
+        elif step["type"] == "set_parameters":
+            fields["parameters"] = [Parameter(n, param_value(v)) for n, v in step["values"].items()]
         else:
             fields["method"] = step.get("method", "default")
             fields["apply"] = bool(step.get("apply", False))
@@ -331,6 +420,11 @@ class Peer:
                     for k in ("rms_before", "rms_after", "rms_validation"):
                         if k in d:
                             d[k] = repr(d[k])
+                    if "values" in d:
+                        d["values"] = [param_json(v) for v in d["values"]]
+                    if "results" in d:
+                        d["results"] = [{"successful": x.successful, "reason": x.reason}
+                                        for x in d["results"]]
                     if "unidentifiable" in d:
                         d["unidentifiable"] = list(d["unidentifiable"])
                     d["service"] = step["service"]

@@ -8,6 +8,7 @@ mod support;
 
 mod graph;
 mod harness;
+mod params;
 mod remaps;
 mod services;
 mod topics;

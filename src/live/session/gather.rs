@@ -46,6 +46,16 @@ impl Gatherer {
         })
     }
 
+    /// Changes the pairing parameters (see [`Pairer::reconfigure`]).
+    pub fn reconfigure(&mut self, cfg: PairingConfig) -> Result<()> {
+        self.pairer.reconfigure(cfg)
+    }
+
+    /// The pairing parameters.
+    pub fn pairing_config(&self) -> &PairingConfig {
+        self.pairer.config()
+    }
+
     /// The control points so far.
     pub fn points(&self) -> &[ControlPoint] {
         &self.points

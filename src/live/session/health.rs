@@ -30,6 +30,12 @@ impl Health {
         }
     }
 
+    /// The period changed to `period_ns` at `now_ns`: the next report is due no later than
+    /// one new period from now.
+    pub(super) fn reschedule(&mut self, now_ns: i64, period_ns: i64) {
+        self.next_due_ns = self.next_due_ns.min(now_ns.saturating_add(period_ns));
+    }
+
     /// The calibration in use changed: its RMS must be recomputed.
     pub(super) fn forget_rms(&mut self) {
         self.rms_in_use = (u64::MAX, f64::NAN);
