@@ -1,6 +1,6 @@
 //! The node's parameters as its `rcl_interfaces` parameter services serve them, without
 //! DDS: `list_parameters` (rclcpp's prefix and depth rules), `get_parameters`,
-//! `get_parameter_types`, `describe_parameters` (from [`descriptors`] and [`qos`]) and
+//! `get_parameter_types`, `describe_parameters` (from [`descriptors`] and [`crate::live::qos`]) and
 //! `set_parameters` / `set_parameters_atomically` (checked by [`descriptors::set_live`]).
 //!
 //! A set that is refused leaves every value as it was and says why; a set that succeeds
