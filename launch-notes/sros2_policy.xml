@@ -20,6 +20,7 @@
             <topic>/tf</topic>
             <topic>/diagnostics</topic>
             <topic>~/calibration_progress</topic>
+            <topic>robot_description</topic>
             <topic>/rosout</topic>
           </topics>
           <topics publish="ALLOW" subscribe="ALLOW">

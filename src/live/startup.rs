@@ -5,6 +5,7 @@
 use crate::calfile::CalibrationFile;
 use crate::error::{Error, Result};
 use crate::live::config::{self, NodeConfig, NODE_NAME};
+use crate::live::qos::{self, Endpoint, Qos};
 use crate::ros::args::{self as ros_args, ParamValue, RosArgs};
 
 /// What the node starts with.
@@ -26,6 +27,18 @@ pub struct Startup {
     pub domain_id: u16,
     /// `use_sim_time` as given (default false); the node keeps the system clock either way.
     pub use_sim_time: bool,
+    /// Every topic endpoint of the node ([`qos::ENDPOINTS`]) with its fully qualified
+    /// topic name and its QoS after the `qos_overrides.*` parameters.
+    pub endpoints: Vec<EndpointQos>,
+}
+
+/// A topic endpoint of the node as it starts.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EndpointQos {
+    pub endpoint: &'static Endpoint,
+    /// The fully qualified topic (after namespace and remaps).
+    pub topic: String,
+    pub qos: Qos,
 }
 
 impl Startup {
@@ -72,6 +85,25 @@ impl Startup {
                 ),
                 cause: Box::new(e),
             })?;
+        let mut endpoints = Vec::with_capacity(qos::ENDPOINTS.len());
+        for e in qos::ENDPOINTS {
+            let topic = ros.resolve(e.topic, &ns, &name, NODE_NAME)?;
+            let q = qos::resolve(e, &topic, &given)?;
+            endpoints.push(EndpointQos {
+                endpoint: e,
+                topic,
+                qos: q,
+            });
+        }
+        let resolved: Vec<(String, &Endpoint)> = endpoints
+            .iter()
+            .map(|e| (e.topic.clone(), e.endpoint))
+            .collect();
+        for u in qos::unknown_overrides(&resolved, &given) {
+            log::warn!(
+                "parameter `{u}` names no QoS policy of this node's endpoints; ignored (see `ros2 param list` for qos_overrides.*)"
+            );
+        }
         let domain_id = ros_args::domain_id(ros_domain_id)?;
         Ok(Startup {
             ns,
@@ -82,6 +114,7 @@ impl Startup {
             cal,
             domain_id,
             use_sim_time,
+            endpoints,
         })
     }
 }

@@ -18,6 +18,7 @@ mod wire;
 use anyhow::{anyhow, Context as _};
 use armcmm::live::config::{self, NODE_NAME};
 use armcmm::live::parameters::ParameterTable;
+use armcmm::live::qos::Entity;
 use armcmm::live::session::{Input, Output, Publication, Reply, RequestId, Resume, Topic};
 use armcmm::live::startup::Startup;
 use armcmm::live::Session;
@@ -60,6 +61,8 @@ struct Endpoints {
     tf: Publisher<TFMessage>,
     diagnostics: Publisher<DiagnosticArray>,
     progress: Publisher<String>,
+    /// `robot_description` (std_msgs/String, transient local): the URDF in use.
+    description: Publisher<String>,
     capture: TriggerServer,
     clear: TriggerServer,
     calibrate: CalibrateServer,
@@ -149,6 +152,36 @@ fn drive(
     }
 }
 
+/// The URDF of the calibration in use, named as the node's parameters say.
+fn robot_description(session: &Session) -> anyhow::Result<String> {
+    let cfg = session.config();
+    let cal = session.calibration();
+    let names = armcmm::urdf::UrdfNames {
+        robot: armcmm::urdf::robot_name(cal),
+        base_frame: cfg.base_frame.clone(),
+        probe_frame: cfg.probe_frame.clone(),
+        joint_names: cfg.joint_names.clone(),
+    };
+    Ok(armcmm::urdf::to_urdf(
+        &cal.params,
+        &cal.limits(),
+        &names,
+        &cfg.calibration_file.display().to_string(),
+    )?)
+}
+
+/// Publishes the URDF of the calibration in use on `robot_description`.
+fn publish_description(session: &Session, ep: &Endpoints) {
+    match robot_description(session) {
+        Ok(urdf) => {
+            if let Err(e) = ep.description.publish(urdf) {
+                log::warn!("robot_description: cannot publish: {e:?}");
+            }
+        }
+        Err(e) => log::error!("robot_description: {e:#}"),
+    }
+}
+
 /// Runs the node until SIGINT/SIGTERM. `raw`: the arguments after `armcmm node`.
 pub fn run(raw: Vec<String>) -> anyhow::Result<()> {
     let Startup {
@@ -160,6 +193,7 @@ pub fn run(raw: Vec<String>) -> anyhow::Result<()> {
         cal,
         domain_id,
         use_sim_time,
+        endpoints: endpoint_qos,
     } = Startup::resolve(&raw, std::env::var("ROS_DOMAIN_ID").ok().as_deref())?;
     let resume = Resume::read(&cfg, &cal)?;
     let mut session = Session::new(cfg, cal, resume, now())?;
@@ -199,10 +233,20 @@ pub fn run(raw: Vec<String>) -> anyhow::Result<()> {
     for (n, v) in &initial {
         options = options.declare_parameter(n, v.clone());
     }
-    let mut table = ParameterTable::new(
-        params.clone(),
-        vec![ParameterTable::use_sim_time(use_sim_time)],
-    );
+    // QoS of every endpoint after the qos_overrides.* parameters, which are listed (read
+    // only) with the others.
+    let mut fixed = vec![ParameterTable::use_sim_time(use_sim_time)];
+    for e in &endpoint_qos {
+        fixed.extend(armcmm::live::qos::parameters(e.endpoint, &e.topic, &e.qos));
+    }
+    let mut table = ParameterTable::new(params.clone(), fixed);
+    let qos_of = |topic: &str, entity: Entity| -> anyhow::Result<ros2_client::QosProfile> {
+        endpoint_qos
+            .iter()
+            .find(|e| e.endpoint.topic == topic && e.endpoint.entity == entity)
+            .map(|e| profile(&e.qos, entity))
+            .ok_or_else(|| anyhow!("no QoS for the endpoint {topic}"))
+    };
     let node_name = NodeName::new(&ns, &name).map_err(|e| anyhow!("node name: {e:?}"))?;
     let mut node = context
         .new_node(node_name, options)
@@ -216,37 +260,37 @@ pub fn run(raw: Vec<String>) -> anyhow::Result<()> {
         &mut node,
         &js_name,
         MessageTypeName::new("sensor_msgs", "JointState"),
-        sensor_subscription(),
-        sensor_subscription(),
+        qos_of("joint_states", Entity::Subscription)?,
+        qos_of("joint_states", Entity::Subscription)?,
         "joint_states",
     )?;
     let pos_pub = publisher::<PointStamped>(
         &mut node,
         &resolve("probe/position")?,
         MessageTypeName::new("geometry_msgs", "PointStamped"),
-        reliable_publisher(1000),
+        qos_of("probe/position", Entity::Publisher)?,
         "probe/position",
     )?;
     let tf_pub = publisher::<TFMessage>(
         &mut node,
         &resolve("/tf")?,
         MessageTypeName::new("tf2_msgs", "TFMessage"),
-        reliable_publisher(100),
+        qos_of("/tf", Entity::Publisher)?,
         "/tf",
     )?;
     let diag_pub = publisher::<DiagnosticArray>(
         &mut node,
         &resolve("/diagnostics")?,
         MessageTypeName::new("diagnostic_msgs", "DiagnosticArray"),
-        reliable_publisher(10),
+        qos_of("/diagnostics", Entity::Publisher)?,
         "/diagnostics",
     )?;
     let ref_sub = subscription::<PointStamped>(
         &mut node,
         &resolve("reference_point")?,
         MessageTypeName::new("geometry_msgs", "PointStamped"),
-        reliable_subscription(100),
-        sensor_subscription(),
+        qos_of("reference_point", Entity::Subscription)?,
+        qos_of("reference_point", Entity::Subscription)?,
         "reference_point",
     )?;
 
@@ -290,15 +334,25 @@ pub fn run(raw: Vec<String>) -> anyhow::Result<()> {
         )
         .map_err(|e| anyhow!("service ~/calibrate: {e:?}"))?;
     let param_servers = params::ParamServers::create(&mut node, mapping, &resolve)?;
+    let description_pub = publisher::<String>(
+        &mut node,
+        &resolve("robot_description")?,
+        MessageTypeName::new("std_msgs", "String"),
+        qos_of("robot_description", Entity::Publisher)?,
+        "robot_description",
+    )?;
     let progress_topic = node
         .create_topic(
             &resolve("~/calibration_progress")?,
             MessageTypeName::new("std_msgs", "String"),
-            &reliable_publisher(10),
+            &qos_of("~/calibration_progress", Entity::Publisher)?,
         )
         .map_err(|e| anyhow!("topic ~/calibration_progress: {e:?}"))?;
     let progress_pub: Publisher<String> = node
-        .create_publisher(&progress_topic, Some(reliable_publisher(10)))
+        .create_publisher(
+            &progress_topic,
+            Some(qos_of("~/calibration_progress", Entity::Publisher)?),
+        )
         .map_err(|e| anyhow!("publisher ~/calibration_progress: {e:?}"))?;
 
     // The Spinner serves discovery; it must be polled.
@@ -344,6 +398,7 @@ pub fn run(raw: Vec<String>) -> anyhow::Result<()> {
         tf: tf_pub,
         diagnostics: diag_pub,
         progress: progress_pub,
+        description: description_pub,
         capture: capture_srv,
         clear: clear_srv,
         calibrate: calibrate_srv,
@@ -351,6 +406,9 @@ pub fn run(raw: Vec<String>) -> anyhow::Result<()> {
     let ep = &endpoints;
     let mut requests = Requests::default();
     let cancel = Arc::new(AtomicBool::new(false));
+    // The URDF now, and again whenever a calibration is applied.
+    publish_description(&session, ep);
+    let mut described = session.calibration().params;
     let result: anyhow::Result<()> = futures::executor::block_on(async {
         let js_stream = js_sub.async_stream();
         let ref_stream = ref_sub.async_stream();
@@ -409,6 +467,10 @@ pub fn run(raw: Vec<String>) -> anyhow::Result<()> {
                 },
             }
             drive(&mut session, ep, &mut requests, &events_tx, &cancel);
+            if session.calibration().params != described {
+                described = session.calibration().params;
+                publish_description(&session, ep);
+            }
         }
     });
     drop(endpoints);

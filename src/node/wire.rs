@@ -2,6 +2,7 @@
 //! for services) on a transparent newtype, QoS profiles, and ROS parameter values.
 
 use anyhow::anyhow;
+use armcmm::live::qos::{self, Entity, Qos};
 use armcmm::ros::args::ParamValue;
 use ros2_client::qos::{Durability, History, Reliability, WhenFull};
 use ros2_client::{
@@ -48,13 +49,29 @@ pub fn subscription<T: DeserializeOwned + 'static>(
         .map_err(|e| anyhow!("subscription {label}: {e:?}"))
 }
 
-/// Subscription for sensor streams: best effort (matches both best-effort and reliable
-/// publishers), deep enough to ride out a stall of a second at 1 kHz.
-pub fn sensor_subscription() -> QosProfile {
-    QosProfile::subscription_default()
-        .reliability(Reliability::BestEffort)
-        .durability(Durability::Volatile)
-        .history(History::KeepLast { depth: 1000 })
+/// The ros2-client profile of an endpoint's QoS. A reliable publisher never blocks the
+/// message path: a full send window is a counted failure, not a stall.
+pub fn profile(q: &Qos, entity: Entity) -> QosProfile {
+    let base = match entity {
+        Entity::Publisher => QosProfile::publisher_default(),
+        Entity::Subscription => QosProfile::subscription_default(),
+    };
+    let when_full = match entity {
+        Entity::Publisher => WhenFull::Fail,
+        Entity::Subscription => WhenFull::DEFAULT,
+    };
+    base.reliability(match q.reliability {
+        qos::Reliability::Reliable => Reliability::Reliable { when_full },
+        qos::Reliability::BestEffort => Reliability::BestEffort,
+    })
+    .durability(match q.durability {
+        qos::Durability::Volatile => Durability::Volatile,
+        qos::Durability::TransientLocal => Durability::TransientLocal,
+    })
+    .history(match q.history {
+        qos::History::KeepLast(depth) => History::KeepLast { depth },
+        qos::History::KeepAll => History::KeepAll,
+    })
 }
 
 /// Reliable publication that never blocks the message path: a full send window is a
@@ -63,16 +80,6 @@ pub fn reliable_publisher(depth: usize) -> QosProfile {
     QosProfile::publisher_default()
         .reliability(Reliability::Reliable {
             when_full: WhenFull::Fail,
-        })
-        .durability(Durability::Volatile)
-        .history(History::KeepLast { depth })
-}
-
-/// Reliable subscription (for the reference instrument, whose readings are precious).
-pub fn reliable_subscription(depth: usize) -> QosProfile {
-    QosProfile::subscription_default()
-        .reliability(Reliability::Reliable {
-            when_full: WhenFull::DEFAULT,
         })
         .durability(Durability::Volatile)
         .history(History::KeepLast { depth })

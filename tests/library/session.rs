@@ -51,7 +51,12 @@ fn every_good_joint_state_gives_its_exact_position_and_tf() {
             ("base_link", "probe")
         );
         assert_eq!(t.transform.translation.x.to_bits(), want.x.to_bits());
-        assert_eq!(t.transform.rotation.w, 1.0);
+        // The probe frame's orientation, as the URDF's probe link has it.
+        let r = armcmm::urdf::Chain::new(&cal.params)
+            .probe_pose(&q_at(k))
+            .rotation;
+        let got = &t.transform.rotation;
+        assert_eq!([got.x, got.y, got.z, got.w], [r.i, r.j, r.k, r.w]);
     }
     // Another frame, no TF.
     let mut h = Harness::new(

@@ -41,6 +41,7 @@ fn graph_node_topics_services_with_types() {
         ("/tf", "tf2_msgs/msg/TFMessage"),
         ("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray"),
         ("/arm1/armcmm/calibration_progress", "std_msgs/msg/String"),
+        ("/arm1/robot_description", "std_msgs/msg/String"),
         ("/rosout", "rcl_interfaces/msg/Log"),
         ("/parameter_events", "rcl_interfaces/msg/ParameterEvent"),
     ]);

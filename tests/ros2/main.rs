@@ -8,7 +8,9 @@ mod support;
 
 mod graph;
 mod harness;
+mod launch;
 mod params;
+mod qos;
 mod remaps;
 mod services;
 mod topics;

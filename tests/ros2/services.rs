@@ -1,6 +1,8 @@
 //! `~/capture_point`, `~/clear_points` and `~/calibrate` called from rclpy, the last with the
 //! colcon-generated `armcmm_interfaces/srv/Calibrate`: `armcmm demo` feeds the node, rclpy
-//! calibrates, and the applied file recovers the demo arm.
+//! calibrates, and the applied file recovers the demo arm. `robot_description` reaches
+//! rclpy as a late joiner, and again after the calibration is applied, each time the URDF
+//! `armcmm urdf` writes for the calibration in use.
 
 use crate::harness::run_rclpy;
 use crate::support::common;
@@ -74,11 +76,17 @@ fn demo_then_rclpy_calibrate_recovers_the_demo_arm() {
         domain,
         &json!({"steps": [
             {"op": "wait_node", "timeout": 30},
+            // Late joiner: the node has published its URDF long before.
+            {"op": "subscribe", "key": "description", "topic": "/robot_description",
+             "type": "string", "reliability": "reliable", "durability": "transient_local",
+             "depth": 1},
+            {"op": "wait_count", "key": "description", "expect": 1, "timeout": 20},
             {"op": "sleep", "s": 1.2},
             {"op": "diagnostics", "timeout": 5},
             {"op": "call", "service": srv("capture_point"), "type": "trigger", "key": "capture"},
             {"op": "call", "service": srv("calibrate"), "type": "calibrate",
              "request": {"method": "", "apply": true}, "key": "calibrate", "timeout": 120},
+            {"op": "wait_count", "key": "description", "expect": 2, "timeout": 20},
             {"op": "call", "service": srv("clear_points"), "type": "trigger", "key": "clear"},
             {"op": "sleep", "s": 1.2},
             {"op": "diagnostics", "timeout": 5},
@@ -86,6 +94,32 @@ fn demo_then_rclpy_calibrate_recovers_the_demo_arm() {
     );
     let (_, ok, log) = node.interrupt();
     assert!(ok, "{log}");
+    // robot_description: the URDF of the file in use, before and after the calibration.
+    let urdf_of = |path: &std::path::Path| {
+        let out = common::armcmm()
+            .args(["urdf", "--params"])
+            .arg(path)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8(out.stdout).unwrap()
+    };
+    let descriptions = res["description"].as_array().unwrap();
+    assert_eq!(descriptions.len(), 2, "robot_description messages");
+    let applied_urdf = urdf_of(&cal_path);
+    assert_eq!(descriptions[1], applied_urdf.as_str(), "after ~/calibrate");
+    let backup = dir.join("arm.yaml.bak");
+    assert_eq!(
+        descriptions[0],
+        urdf_of(&backup)
+            .replace("arm.yaml.bak", "arm.yaml")
+            .as_str()
+    );
+    assert_ne!(descriptions[0], descriptions[1]);
     let paired: usize = res["diagnostics"][0]["armcmm: reference_point"]["values"]["paired"]
         .as_str()
         .unwrap()

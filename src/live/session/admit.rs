@@ -8,7 +8,8 @@ use crate::ingest::{Reject, Rejection};
 use crate::model;
 use crate::pairing::ReferenceSample;
 use crate::ros::msgs::{
-    Header, JointState, Point, PointStamped, TFMessage, Time, Transform, TransformStamped, Vector3,
+    Header, JointState, Point, PointStamped, Quaternion, TFMessage, Time, Transform,
+    TransformStamped, Vector3,
 };
 
 impl Session {
@@ -102,7 +103,7 @@ impl Session {
                                 y: p.y,
                                 z: p.z,
                             },
-                            rotation: Default::default(),
+                            rotation: probe_rotation(&self.cal.params, &q),
                         },
                     }],
                 })));
@@ -132,5 +133,17 @@ impl Session {
             }
             Err(r) => self.reject(now, Topic::ReferencePoint, r),
         }
+    }
+}
+
+/// The probe frame's orientation in the base frame (model frame 3, as the URDF's probe
+/// link: X along the last link's centre line, Z along the last joint's axis).
+fn probe_rotation(p: &crate::params::Params, q: &crate::params::Joints) -> Quaternion {
+    let r = crate::urdf::Chain::new(p).probe_pose(q).rotation;
+    Quaternion {
+        x: r.i,
+        y: r.j,
+        z: r.k,
+        w: r.w,
     }
 }
