@@ -5,6 +5,7 @@
 use crate::calfile::CalibrationFile;
 use crate::error::{Error, Result};
 use crate::live::config::{self, NodeConfig, NODE_NAME};
+use crate::live::qos::{self, Endpoint, Qos};
 use crate::ros::args::{self as ros_args, ParamValue, RosArgs};
 
 /// What the node starts with.
@@ -24,6 +25,20 @@ pub struct Startup {
     pub cal: CalibrationFile,
     /// The DDS domain.
     pub domain_id: u16,
+    /// `use_sim_time` as given (default false); the node keeps the system clock either way.
+    pub use_sim_time: bool,
+    /// Every topic endpoint of the node ([`qos::ENDPOINTS`]) with its fully qualified
+    /// topic name and its QoS after the `qos_overrides.*` parameters.
+    pub endpoints: Vec<EndpointQos>,
+}
+
+/// A topic endpoint of the node as it starts.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EndpointQos {
+    pub endpoint: &'static Endpoint,
+    /// The fully qualified topic (after namespace and remaps).
+    pub topic: String,
+    pub qos: Qos,
 }
 
 impl Startup {
@@ -43,6 +58,16 @@ impl Startup {
         }
         let (ns, name) = ros.node_identity("/", NODE_NAME);
         let given = ros.parameters(&ns, &name)?;
+        let use_sim_time = match given.get("use_sim_time") {
+            None => false,
+            Some(ParamValue::Bool(b)) => *b,
+            Some(v) => {
+                return Err(Error::Invalid(format!(
+                    "parameter `use_sim_time`: expected a bool, got a {}",
+                    v.type_name()
+                )))
+            }
+        };
         let (params, unknown) = config::merge(&given)?;
         for u in unknown {
             log::warn!("parameter `{u}` is not one of this node's; ignored");
@@ -60,6 +85,25 @@ impl Startup {
                 ),
                 cause: Box::new(e),
             })?;
+        let mut endpoints = Vec::with_capacity(qos::ENDPOINTS.len());
+        for e in qos::ENDPOINTS {
+            let topic = ros.resolve(e.topic, &ns, &name, NODE_NAME)?;
+            let q = qos::resolve(e, &topic, &given)?;
+            endpoints.push(EndpointQos {
+                endpoint: e,
+                topic,
+                qos: q,
+            });
+        }
+        let resolved: Vec<(String, &Endpoint)> = endpoints
+            .iter()
+            .map(|e| (e.topic.clone(), e.endpoint))
+            .collect();
+        for u in qos::unknown_overrides(&resolved, &given) {
+            log::warn!(
+                "parameter `{u}` names no QoS policy of this node's endpoints; ignored (see `ros2 param list` for qos_overrides.*)"
+            );
+        }
         let domain_id = ros_args::domain_id(ros_domain_id)?;
         Ok(Startup {
             ns,
@@ -69,6 +113,8 @@ impl Startup {
             cfg,
             cal,
             domain_id,
+            use_sim_time,
+            endpoints,
         })
     }
 }
