@@ -367,7 +367,7 @@ impl Session {
         self.cfg = cfg;
         if capture_on {
             if let Some(r) = self.gather.held.take() {
-                self.gather.push_reference(r);
+                let _ = self.gather.push_reference(r); // admitted: finite
                 self.settle(now);
             }
         }
