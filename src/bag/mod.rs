@@ -1,23 +1,29 @@
 //! rosbag2-compatible MCAP: a [`BagWriter`] that writes what `ros2 bag record` writes
 //! (profile `ros2`, `ros2msg` schemas with their dependencies, `cdr` messages with the
 //! encapsulation header, `offered_qos_profiles` channel metadata, log times in ns, zstd
-//! chunks with message indexes and a summary), and a [`BagReader`] that decodes topics to
-//! typed messages with clear errors, reading what is intact in a damaged file and
-//! reporting the damage.
+//! chunks with message indexes and a summary), and a [`BagReader`] that streams a bag's
+//! messages in log-time order in bounded memory (a few chunks, decompressed on a second
+//! thread), decodes topics to typed messages with clear errors, reads what is intact in a
+//! damaged file and reports the damage.
+//!
+//! Layers: `file` (the API: open, scan, reports), `walk` (the record walk: chunks,
+//! decompression, the log-time merge), `topic` (typed topics), `points` (pairing).
 //!
 //! No DDS here: the messages are the serde structs of [`crate::ros::msgs`].
 
+mod file;
 mod points;
-mod reader;
 mod schema;
+mod topic;
+mod walk;
 mod writer;
 
-pub use points::{pair_bag, BagPairing, PairingTopics};
-pub use reader::{
-    check_channel, inside_mcap_guard, BagMessage, BagReader, ChannelInfo, Damage, ScanReport,
-    TopicCheck,
+pub use file::{
+    inside_mcap_guard, BagMessage, BagReader, ChannelInfo, Damage, ScanReport, TopicStats,
 };
+pub use points::{pair_bag, BagPairing, PairingTopics, StreamPairing, REORDER_NS};
 pub use schema::{root_fields, type_hash};
+pub use topic::{check_channel, TopicCheck};
 pub use writer::{BagWriteOptions, BagWriter, Qos, TopicId};
 
 /// The MCAP header profile of rosbag2.

@@ -59,7 +59,10 @@ pub fn joint_state_joints(payload: &[u8]) -> Option<(Time, Joints)> {
         if k < N_JOINTS && name == JOINT_NAMES[k].as_bytes() {
             index[k] = k;
         } else if let Some(j) = JOINT_NAMES.iter().position(|n| n.as_bytes() == name) {
-            index[j] = k;
+            // A repeated name: its first place counts, as in `pairing::joints_from_msg`.
+            if index[j] == usize::MAX {
+                index[j] = k;
+            }
         }
     }
     at = align(at, 4);

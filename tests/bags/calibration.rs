@@ -138,3 +138,55 @@ fn calibrating_the_calibration_bag_brings_the_measurement_error_to_the_tracker_n
     // chi^2(18): 99.9% quantile 42.3.
     assert!(chi2 < 42.3, "chi2 {chi2}");
 }
+
+#[test]
+fn streamed_pairing_equals_pairing_the_sorted_recording() {
+    use armcmm::bag::StreamPairing;
+    use armcmm::pairing::{joints_from_msg, pair_all, JointSample, ReferenceSample};
+    use armcmm::ros::msgs::{JointState, PointStamped};
+    let reader = BagReader::open(bag("calibration.mcap")).unwrap();
+    let (js, _) = reader.read_topic::<JointState>("/joint_states").unwrap();
+    let (rs, _) = reader
+        .read_topic::<PointStamped>("/reference_point")
+        .unwrap();
+    let mut joints: Vec<JointSample> = js
+        .iter()
+        .map(|(_, m)| JointSample {
+            stamp_ns: m.header.stamp.to_nanos(),
+            joints: joints_from_msg(m).unwrap(),
+        })
+        .collect();
+    let mut refs: Vec<ReferenceSample> = rs
+        .iter()
+        .map(|(_, m)| ReferenceSample::from_msg(m))
+        .collect();
+    // Shuffle within about a second (stamps stay within the reorder buffer), with
+    // repeated stamps, and interleave the two streams out of stamp order too.
+    let mut rng = rand::rngs::StdRng::seed_from_u64(5);
+    for i in (1..joints.len()).rev() {
+        let j = i.saturating_sub(rng.gen_range(0..400));
+        joints.swap(i, j);
+    }
+    joints.insert(101, joints[100]);
+    refs.swap(3, 4);
+    let cfg = PairingConfig::default();
+    let (want, want_report) = pair_all(cfg.clone(), joints.clone(), refs.clone()).unwrap();
+    let mut s = StreamPairing::new(&cfg).unwrap();
+    let mut ri = refs.iter().peekable();
+    for (k, j) in joints.iter().enumerate() {
+        if k % 1000 == 999 {
+            if let Some(r) = ri.next() {
+                s.push_reference(r.clone());
+            }
+        }
+        s.push_joints(*j);
+    }
+    for r in ri {
+        s.push_reference(r.clone());
+    }
+    assert_eq!(s.late, 0);
+    let (got, got_report) = s.finish();
+    assert!(want_report.paired > 40, "{want_report}");
+    assert_eq!(got_report, want_report);
+    assert_eq!(got, want);
+}
