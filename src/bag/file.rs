@@ -14,6 +14,8 @@ use std::path::{Path, PathBuf};
 /// A channel (topic) of a bag with its schema.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ChannelInfo {
+    /// Which file of a recording of several (split files, several bags), from 0.
+    pub part: u16,
     pub id: u16,
     pub topic: String,
     /// `cdr` for ROS 2.
@@ -109,11 +111,18 @@ impl Source {
     }
 }
 
-/// A bag file, opened for streaming reads.
-pub struct BagReader {
+/// One file of a recording.
+struct Part {
     path: PathBuf,
     source: Source,
     profile: String,
+}
+
+/// A recording opened for streaming reads: one MCAP file, a rosbag2 directory (its split
+/// files in order) or several of those, read one after the other as one session.
+pub struct BagReader {
+    path: PathBuf,
+    parts: Vec<Part>,
 }
 
 thread_local! {
@@ -156,113 +165,110 @@ pub(super) fn bag_err(path: &Path, message: String) -> Error {
 }
 
 impl BagReader {
-    /// Opens `path` and checks it starts like an MCAP file (only the header is read).
+    /// Opens `path`: an MCAP file, or a rosbag2 directory (`metadata.yaml` and its split
+    /// files). Checks each file starts like an MCAP file (only headers are read).
     pub fn open(path: impl AsRef<Path>) -> Result<Self> {
         let path = path.as_ref();
-        let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
-        let meta = file.metadata().map_err(|e| Error::io(path, e))?;
-        if meta.is_dir() {
-            return Err(bag_err(path, "is a directory, not an MCAP file".into()));
+        if path.is_dir() {
+            let files = super::rosbag2::directory_files(path)?;
+            let parts = files
+                .iter()
+                .map(|f| open_part(f))
+                .collect::<Result<Vec<_>>>()?;
+            return Ok(BagReader {
+                path: path.to_path_buf(),
+                parts,
+            });
         }
-        let len = meta.len();
-        Self::from_source(path.to_path_buf(), Source::File { file, len })
+        Ok(BagReader {
+            path: path.to_path_buf(),
+            parts: vec![open_part(path)?],
+        })
+    }
+
+    /// Opens several recordings (files or rosbag2 directories), read in the order given as
+    /// one session: their times should follow one another, like split files.
+    pub fn open_all(paths: &[impl AsRef<Path>]) -> Result<Self> {
+        let mut it = paths.iter();
+        let Some(first) = it.next() else {
+            return Err(Error::Invalid("no bag given".into()));
+        };
+        let mut r = Self::open(first)?;
+        for p in it {
+            r.parts.extend(Self::open(p)?.parts);
+        }
+        Ok(r)
     }
 
     /// A reader over bytes already in memory; `path` only names them in errors.
     pub fn from_bytes(path: impl AsRef<Path>, bytes: Vec<u8>) -> Result<Self> {
-        Self::from_source(path.as_ref().to_path_buf(), Source::Bytes(bytes))
-    }
-
-    fn from_source(path: PathBuf, source: Source) -> Result<Self> {
-        let guard_path = path.clone();
-        guard_mcap(&guard_path, "reading the header", move || {
-            let mut magic = [0u8; 8];
-            let n = source
-                .read_at(0, &mut magic)
-                .map_err(|e| Error::io(&path, e))?;
-            if n < magic.len() || magic != *mcap::MAGIC {
-                return Err(bag_err(
-                    &path,
-                    "not an MCAP file (it does not start with the MCAP magic bytes)".into(),
-                ));
-            }
-            let profile = walk::read_profile(&source).map_err(|m| bag_err(&path, m))?;
-            Ok(BagReader {
-                path,
-                source,
-                profile,
-            })
+        let path = path.as_ref().to_path_buf();
+        let part = part_from_source(path.clone(), Source::Bytes(bytes))?;
+        Ok(BagReader {
+            path,
+            parts: vec![part],
         })
     }
 
-    /// The file's path.
+    /// The files read, in order.
+    pub fn files(&self) -> Vec<&Path> {
+        self.parts.iter().map(|p| p.path.as_path()).collect()
+    }
+
+    /// The path opened (the first, of several).
     pub fn path(&self) -> &Path {
         &self.path
     }
 
-    /// The header's profile (`ros2` for rosbag2).
+    /// The first file's header profile (`ros2` for rosbag2).
     pub fn profile(&self) -> &str {
-        &self.profile
+        self.parts.first().map_or("", |p| p.profile.as_str())
     }
 
-    /// Size of the file (bytes).
+    /// Size of the files (bytes).
     pub fn len(&self) -> usize {
-        usize::try_from(self.source.len()).unwrap_or(usize::MAX)
+        let n: u64 = self.parts.iter().map(|p| p.source.len()).sum();
+        usize::try_from(n).unwrap_or(usize::MAX)
     }
 
-    /// Whether the file is empty (never, for an opened bag).
+    /// Whether the files are empty (never, for an opened bag).
     pub fn is_empty(&self) -> bool {
-        self.source.len() == 0
+        self.len() == 0
     }
 
-    /// Calls `f` on every intact message in log-time order (ties in file order); an
-    /// error from `f` ends the scan and is returned. Damage is reported in the result
-    /// (and logged), not an error.
+    /// Calls `f` on every intact message in log-time order (ties in file order; the files
+    /// of a recording one after the other); an error from `f` ends the scan and is
+    /// returned. Damage is reported in the result (and logged), not an error.
     pub fn scan(&self, mut f: impl FnMut(BagMessage<'_>) -> Result<()>) -> Result<ScanReport> {
-        guard_mcap(&self.path, "reading records", || {
-            self.scan_unguarded(&mut f)
-        })
-    }
-
-    fn scan_unguarded(
-        &self,
-        f: &mut dyn FnMut(BagMessage<'_>) -> Result<()>,
-    ) -> Result<ScanReport> {
-        let mut report = ScanReport::default();
-        let summary = match walk::read_summary(&self.source) {
-            Ok(s) => s,
-            Err(e) => {
-                report.damage.push(Damage(format!(
-                    "no readable summary ({e}): the file is truncated or its end is corrupt; \
-                     reading it from the start"
-                )));
-                None
-            }
-        };
-        let (plan, channels) = match summary {
-            Some(s) if !s.chunks.is_empty() && !s.channels.is_empty() => {
-                report.indexed = true;
-                report.expected_messages = s.message_count;
-                (Plan::Indexed(s.chunks), s.channels)
-            }
-            s => {
-                report.expected_messages = s.and_then(|s| s.message_count);
-                (Plan::Linear, BTreeMap::new())
-            }
-        };
-        walk::run(&self.source, &self.path, plan, channels, &mut report, f)?;
-        if let Some(n) = report.expected_messages {
-            if n > report.messages {
-                report.damage.push(Damage(format!(
-                    "{} of the {n} messages the summary announces could not be read",
-                    n - report.messages
-                )));
-            }
+        if let [one] = self.parts.as_slice() {
+            return guard_mcap(&one.path, "reading records", || scan_part(one, 0, &mut f));
         }
-        for d in &report.damage {
-            log::warn!("{}: {d}", self.path.display());
+        let mut all = ScanReport {
+            indexed: true,
+            expected_messages: Some(0),
+            ..ScanReport::default()
+        };
+        for (i, part) in self.parts.iter().enumerate() {
+            let k = u16::try_from(i).unwrap_or(u16::MAX);
+            let r = guard_mcap(&part.path, "reading records", || scan_part(part, k, &mut f))?;
+            let name = part.path.file_name().map_or_else(
+                || part.path.display().to_string(),
+                |n| n.to_string_lossy().into_owned(),
+            );
+            all.messages += r.messages;
+            all.expected_messages = all
+                .expected_messages
+                .zip(r.expected_messages)
+                .map(|(a, b)| a + b);
+            all.indexed &= r.indexed;
+            all.unordered += r.unordered;
+            all.damage.extend(
+                r.damage
+                    .into_iter()
+                    .map(|d| Damage(format!("{name}: {}", d.0))),
+            );
         }
-        Ok(report)
+        Ok(all)
     }
 
     /// The channels of the bag with their message counts and log-time spans, in topic
@@ -301,4 +307,83 @@ impl BagReader {
         t.finish(self, &mut report)?;
         Ok((out, report))
     }
+}
+
+fn scan_part(
+    part: &Part,
+    index: u16,
+    f: &mut dyn FnMut(BagMessage<'_>) -> Result<()>,
+) -> Result<ScanReport> {
+    let mut report = ScanReport::default();
+    let summary = match walk::read_summary(&part.source) {
+        Ok(s) => s,
+        Err(e) => {
+            report.damage.push(Damage(format!(
+                "no readable summary ({e}): the file is truncated or its end is corrupt; \
+                 reading it from the start"
+            )));
+            None
+        }
+    };
+    let (plan, channels) = match summary {
+        Some(s) if !s.chunks.is_empty() && !s.channels.is_empty() => {
+            report.indexed = true;
+            report.expected_messages = s.message_count;
+            (Plan::Indexed(s.chunks), s.channels)
+        }
+        s => {
+            report.expected_messages = s.and_then(|s| s.message_count);
+            (Plan::Linear, BTreeMap::new())
+        }
+    };
+    walk::run(
+        &part.source,
+        &part.path,
+        index,
+        plan,
+        channels,
+        &mut report,
+        f,
+    )?;
+    if let Some(n) = report.expected_messages {
+        if n > report.messages {
+            report.damage.push(Damage(format!(
+                "{} of the {n} messages the summary announces could not be read",
+                n - report.messages
+            )));
+        }
+    }
+    for d in &report.damage {
+        log::warn!("{}: {d}", part.path.display());
+    }
+    Ok(report)
+}
+
+fn open_part(path: &Path) -> Result<Part> {
+    let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let meta = file.metadata().map_err(|e| Error::io(path, e))?;
+    let len = meta.len();
+    part_from_source(path.to_path_buf(), Source::File { file, len })
+}
+
+fn part_from_source(path: PathBuf, source: Source) -> Result<Part> {
+    let guard_path = path.clone();
+    guard_mcap(&guard_path, "reading the header", move || {
+        let mut magic = [0u8; 8];
+        let n = source
+            .read_at(0, &mut magic)
+            .map_err(|e| Error::io(&path, e))?;
+        if n < magic.len() || magic != *mcap::MAGIC {
+            return Err(bag_err(
+                &path,
+                "not an MCAP file (it does not start with the MCAP magic bytes)".into(),
+            ));
+        }
+        let profile = walk::read_profile(&source).map_err(|m| bag_err(&path, m))?;
+        Ok(Part {
+            path,
+            source,
+            profile,
+        })
+    })
 }

@@ -13,6 +13,7 @@
 
 mod file;
 mod points;
+mod rosbag2;
 mod schema;
 mod topic;
 mod walk;
@@ -22,6 +23,7 @@ pub use file::{
     inside_mcap_guard, BagMessage, BagReader, ChannelInfo, Damage, ScanReport, TopicStats,
 };
 pub use points::{pair_bag, BagPairing, PairingTopics, StreamPairing, REORDER_NS};
+pub use rosbag2::{directory_files, METADATA_FILE};
 pub use schema::{root_fields, type_hash};
 pub use topic::{check_channel, TopicCheck};
 pub use writer::{BagWriteOptions, BagWriter, Qos, TopicId};

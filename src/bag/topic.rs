@@ -14,7 +14,7 @@ use std::marker::PhantomData;
 /// messages, and counts those that do not decode.
 pub struct TopicCheck<T> {
     topic: String,
-    checked: BTreeSet<u16>,
+    checked: BTreeSet<(u16, u16)>,
     seen_topics: BTreeMap<String, String>,
     /// Messages of the topic decoded.
     pub decoded: u64,
@@ -63,9 +63,9 @@ impl<T: RosMessage> TopicCheck<T> {
             }
             return Ok(false);
         }
-        if !self.checked.contains(&ch.id) {
+        if !self.checked.contains(&(ch.part, ch.id)) {
             check_channel::<T>(ch).map_err(|msg| bag_err(bag.path(), msg))?;
-            self.checked.insert(ch.id);
+            self.checked.insert((ch.part, ch.id));
         }
         Ok(true)
     }

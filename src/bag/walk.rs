@@ -183,6 +183,7 @@ fn parse_summary(bytes: &[u8]) -> std::result::Result<Summary, String> {
         s.channels.insert(
             c.id,
             ChannelInfo {
+                part: 0,
                 id: c.id,
                 topic: c.topic,
                 message_encoding: c.message_encoding,
@@ -533,10 +534,15 @@ pub(super) fn read_profile(src: &Source) -> std::result::Result<String, String> 
                 if opcode != OP_HEADER {
                     break;
                 }
+                // Profile and library strings, both within the record.
                 let mut r = Le(data);
-                let n = r.u32()? as usize;
-                let p = r.take(n)?;
-                return Ok(String::from_utf8_lossy(p).into_owned());
+                let mut string = || -> std::result::Result<String, String> {
+                    let n = r.u32()? as usize;
+                    let s = r.take(n)?;
+                    String::from_utf8(s.to_vec()).map_err(|_| "a string that is not UTF-8".into())
+                };
+                let header = string().and_then(|p| string().map(|_| p));
+                return header.map_err(|e| format!("cannot read the MCAP header: {e}"));
             }
         }
     }
@@ -570,6 +576,7 @@ struct Held {
 /// The parsing side of a scan: channels, the chunks held for the merge, counts.
 struct Parser<'f> {
     path: &'f Path,
+    part: u16,
     indexed: bool,
     channels: Vec<Option<Arc<ChannelInfo>>>,
     schemas: BTreeMap<u16, (String, String, Vec<u8>)>,
@@ -597,6 +604,7 @@ impl Parser<'_> {
                     self.channels.resize(id + 1, None);
                 }
                 self.channels[id] = Some(Arc::new(ChannelInfo {
+                    part: self.part,
                     id: c.id,
                     topic: c.topic,
                     message_encoding: c.message_encoding,
@@ -745,6 +753,7 @@ impl Parser<'_> {
 pub(super) fn run(
     src: &Source,
     path: &Path,
+    part: u16,
     plan: Plan,
     channels: BTreeMap<u16, ChannelInfo>,
     report: &mut ScanReport,
@@ -754,7 +763,8 @@ pub(super) fn run(
     let (tx, rx) = sync_channel::<Item>(QUEUE);
     let (recycle, spare_rx) = std::sync::mpsc::channel::<Vec<u8>>();
     let mut table: Vec<Option<Arc<ChannelInfo>>> = Vec::new();
-    for (id, c) in channels {
+    for (id, mut c) in channels {
+        c.part = part;
         let id = id as usize;
         if table.len() <= id {
             table.resize(id + 1, None);
@@ -778,6 +788,7 @@ pub(super) fn run(
         });
         let mut p = Parser {
             path,
+            part,
             indexed,
             channels: table,
             schemas: BTreeMap::new(),

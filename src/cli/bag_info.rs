@@ -5,8 +5,9 @@ use std::path::PathBuf;
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// The bag (MCAP).
-    bag: PathBuf,
+    /// The recording: MCAP files or rosbag2 directories, read in order as one session.
+    #[arg(required = true)]
+    bag: Vec<PathBuf>,
 }
 
 fn secs(ns: u64) -> f64 {
@@ -19,9 +20,10 @@ fn stamp(ns: u64) -> String {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let bag = BagReader::open(&args.bag)?;
+    let bag = BagReader::open_all(&args.bag)?;
     let (channels, report) = bag.channels()?;
-    println!("file:      {} ({} bytes)", args.bag.display(), bag.len());
+    let names: Vec<String> = args.bag.iter().map(|b| b.display().to_string()).collect();
+    println!("file:      {} ({} bytes)", names.join(" + "), bag.len());
     println!("profile:   {}", bag.profile());
     let total: u64 = channels.iter().map(|c| c.messages).sum();
     let start = channels.iter().map(|c| c.first_log_ns).min();

@@ -19,8 +19,9 @@ pub struct Args {
     points: Option<PathBuf>,
     /// A recorded session (rosbag2 MCAP): JointState and reference PointStamped topics,
     /// paired into control points where the arm was still (report on stderr).
+    /// An MCAP file or a rosbag2 directory; several --bag are read in order as one session.
     #[arg(long)]
-    bag: Option<PathBuf>,
+    bag: Vec<PathBuf>,
     #[command(flatten)]
     pairing: super::points::BagPairingArgs,
     /// Method: default (multi-start + least-squares polish), ga (the paper's GA),
@@ -62,13 +63,13 @@ pub struct Args {
 
 /// The control points and a name for their source. Exactly one source must be given.
 pub fn load_points(args: &Args) -> anyhow::Result<(Vec<ControlPoint>, String)> {
-    let sources = usize::from(args.points.is_some()) + usize::from(args.bag.is_some());
+    let sources = usize::from(args.points.is_some()) + usize::from(!args.bag.is_empty());
     if sources != 1 {
         bail!("give exactly one source of control points (--points CSV or --bag MCAP)");
     }
-    if let Some(path) = &args.bag {
-        let pts = super::points::read_bag_points(path, &args.pairing)?;
-        return Ok((pts, path.display().to_string()));
+    if !args.bag.is_empty() {
+        let pts = super::points::read_bag_points(&args.bag, &args.pairing)?;
+        return Ok((pts, super::points::bag_names(&args.bag)));
     }
     if let Some(path) = &args.points {
         let f = std::fs::File::open(path)

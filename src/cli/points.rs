@@ -45,34 +45,41 @@ impl BagPairingArgs {
     }
 }
 
-/// Pairs a bag and prints the report and damage on stderr; the control points.
+/// The names of bags for messages: `a.mcap + b.mcap`.
+pub fn bag_names(bags: &[PathBuf]) -> String {
+    bags.iter()
+        .map(|b| b.display().to_string())
+        .collect::<Vec<_>>()
+        .join(" + ")
+}
+
+/// Pairs a recording (files or rosbag2 directories, read in order as one session) and
+/// prints the report and damage on stderr; the control points.
 pub fn read_bag_points(
-    bag: &std::path::Path,
+    bags: &[PathBuf],
     args: &BagPairingArgs,
 ) -> anyhow::Result<Vec<armcmm::ControlPoint>> {
-    let reader = BagReader::open(bag)?;
+    let reader = BagReader::open_all(bags)?;
+    let bag = bag_names(bags);
     let (topics, cfg) = args.config();
     let p = pair_bag(&reader, &topics, &cfg)?;
-    eprintln!("{}: {}", bag.display(), p.report);
+    eprintln!("{bag}: {}", p.report);
     for d in &p.scan.damage {
-        eprintln!("{}: damage: {d}", bag.display());
+        eprintln!("{bag}: damage: {d}");
     }
     let points = control_points(&p.outcomes);
     if points.is_empty() {
-        anyhow::bail!(
-            "{}: no control points could be paired ({})",
-            bag.display(),
-            p.report
-        );
+        anyhow::bail!("{bag}: no control points could be paired ({})", p.report);
     }
     Ok(points)
 }
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// The bag (MCAP).
-    #[arg(long)]
-    bag: PathBuf,
+    /// The recording: an MCAP file or a rosbag2 directory; several --bag are read in
+    /// order as one session.
+    #[arg(long, required = true)]
+    bag: Vec<PathBuf>,
     #[command(flatten)]
     pairing: BagPairingArgs,
 }

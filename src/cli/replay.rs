@@ -8,8 +8,9 @@ use std::path::PathBuf;
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// The bag (MCAP) to replay.
-    bag: PathBuf,
+    /// The recording to replay: MCAP files or rosbag2 directories, read in order.
+    #[arg(required = true)]
+    bag: Vec<PathBuf>,
     /// Calibration (or nominal geometry) file.
     #[arg(long)]
     params: PathBuf,
@@ -32,7 +33,7 @@ pub struct Args {
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     let cal = CalibrationFile::read(&args.params)?;
-    let bag = BagReader::open(&args.bag)?;
+    let bag = BagReader::open_all(&args.bag)?;
     let t0 = std::time::Instant::now();
     let (summary, written) = match &args.output {
         Some(path) => {

@@ -233,3 +233,71 @@ fn an_index_that_disagrees_with_the_data_is_not_trusted() {
         assert_eq!(rep.messages, n);
     }
 }
+
+#[test]
+fn a_rosbag2_directory_of_split_files_reads_as_the_one_file() {
+    use armcmm::bag::{pair_bag, PairingTopics};
+    use armcmm::pairing::PairingConfig;
+    let dir = common::temp_dir("rosbag2dir");
+    let one = common::repo().join("bags").join("calibration.mcap");
+    let all = theirs(&one);
+    // Split the messages in two files, as `ros2 bag record --max-bag-size` does.
+    let bag = dir.join("session");
+    std::fs::create_dir_all(&bag).unwrap();
+    let half = all.len() / 2;
+    for (k, part) in [&all[..half], &all[half..]].iter().enumerate() {
+        let mut w = BagWriter::create(
+            bag.join(format!("session_{k}.mcap")),
+            &BagWriteOptions::default(),
+        )
+        .unwrap();
+        let jt = w
+            .add_topic::<JointState>("/joint_states", &Qos::best_effort(10))
+            .unwrap();
+        let rt = w
+            .add_topic::<PointStamped>("/reference_point", &Qos::reliable(10))
+            .unwrap();
+        for (topic, _, log, publish, data) in part.iter() {
+            let t = if topic == "/joint_states" { jt } else { rt };
+            w.write_cdr(t, *log as i64, *publish as i64, data).unwrap();
+        }
+        w.finish().unwrap();
+    }
+    std::fs::write(
+        bag.join("metadata.yaml"),
+        "rosbag2_bagfile_information:\n  version: 9\n  storage_identifier: mcap\n  \
+         relative_file_paths:\n    - session_0.mcap\n    - session_1.mcap\n  \
+         compression_format: ''\n  compression_mode: ''\n",
+    )
+    .unwrap();
+    let cfg = PairingConfig::default();
+    let a = pair_bag(
+        &BagReader::open(&one).unwrap(),
+        &PairingTopics::default(),
+        &cfg,
+    )
+    .unwrap();
+    let b = pair_bag(
+        &BagReader::open(&bag).unwrap(),
+        &PairingTopics::default(),
+        &cfg,
+    )
+    .unwrap();
+    assert!(b.scan.damage.is_empty(), "{:?}", b.scan.damage);
+    assert_eq!(a.outcomes, b.outcomes);
+    assert_eq!(a.report, b.report);
+    assert_eq!(a.scan.messages, b.scan.messages);
+    // The two files given as two bags read the same.
+    let c = BagReader::open_all(&[bag.join("session_0.mcap"), bag.join("session_1.mcap")]).unwrap();
+    let c = pair_bag(&c, &PairingTopics::default(), &cfg).unwrap();
+    assert_eq!(a.outcomes, c.outcomes);
+    // A listed file that is missing, or one outside the directory, is a clear error.
+    std::fs::write(
+        bag.join("metadata.yaml"),
+        "rosbag2_bagfile_information:\n  version: 9\n  storage_identifier: mcap\n  \
+         relative_file_paths:\n    - ../x.mcap\n",
+    )
+    .unwrap();
+    let e = BagReader::open(&bag).err().unwrap().to_string();
+    assert!(e.contains("leaves the directory"), "{e}");
+}
