@@ -5,7 +5,8 @@
 //! binary are thin layers over it. Units are SI throughout: metres and radians.
 //!
 //! - The arm: its 24 parameters and six joints ([`params`]), the pair-unit forward
-//!   kinematics and its Jacobian ([`model`]), the calibration file ([`calfile`]).
+//!   kinematics and its Jacobian ([`model`]: frames, units, the corrections to the paper,
+//!   what the probe positions can identify), the calibration file ([`calfile`]).
 //! - What is measured: [`observation`]s (control points, seat touches, bar placements,
 //!   sphere touches) and their CSV layouts ([`csv`]).
 //! - The calibration engine ([`calib`]).
@@ -20,6 +21,7 @@ pub mod bag;
 pub mod calfile;
 pub mod calib;
 pub mod csv;
+pub mod defaults;
 pub mod error;
 pub mod ingest;
 pub mod live;

@@ -277,7 +277,7 @@ mod tests {
     use nalgebra::Matrix4;
     use rand::{Rng, SeedableRng};
 
-    /// Frame 3 by the 4x4 matrices MODEL.md prints (alpha3 = 0).
+    /// Frame 3 by the 4x4 matrices of [`crate::model`] (alpha3 = 0).
     fn frame3_by_matrices(p: &Params, q: &Joints) -> Matrix4<f64> {
         #[rustfmt::skip]
         let unit = |r: f64, d: f64, th: f64, a: f64, s: f64, al: f64| {
@@ -347,8 +347,8 @@ mod tests {
         let p = Params::from_array([0.1; 24]);
         let mut n = UrdfNames {
             robot: "arm".into(),
-            base_frame: "base_link".into(),
-            probe_frame: "probe".into(),
+            base_frame: crate::defaults::BASE_FRAME.into(),
+            probe_frame: crate::defaults::PROBE_FRAME.into(),
             joint_names: vec!["a".into(), "b".into()],
         };
         assert!(to_urdf(&p, &JointLimits::DEFAULT, &n, "x")

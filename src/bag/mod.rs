@@ -22,7 +22,7 @@ mod writer;
 pub use file::{
     inside_mcap_guard, BagMessage, BagReader, ChannelInfo, Damage, ScanReport, TopicStats,
 };
-pub use points::{pair_bag, BagPairing, PairingTopics, StreamPairing, REORDER_NS};
+pub use points::{pair_bag, BagPairing, PairingTopics, REPLAY_HISTORY_S};
 pub use rosbag2::{directory_files, METADATA_FILE};
 pub use schema::{root_fields, type_hash};
 pub use topic::{check_channel, TopicCheck};

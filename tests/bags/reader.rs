@@ -271,6 +271,7 @@ fn a_rosbag2_directory_of_split_files_reads_as_the_one_file() {
     )
     .unwrap();
     let cfg = PairingConfig::default();
+    let admit = armcmm::ingest::AdmitOptions::offline();
     let a = pair_bag(
         &BagReader::open(&one).unwrap(),
         &PairingTopics::default(),
@@ -289,7 +290,7 @@ fn a_rosbag2_directory_of_split_files_reads_as_the_one_file() {
     assert_eq!(a.scan.messages, b.scan.messages);
     // The two files given as two bags read the same.
     let c = BagReader::open_all(&[bag.join("session_0.mcap"), bag.join("session_1.mcap")]).unwrap();
-    let c = pair_bag(&c, &PairingTopics::default(), &cfg).unwrap();
+    let c = pair_bag(&c, &PairingTopics::default(), &cfg, &admit).unwrap();
     assert_eq!(a.outcomes, c.outcomes);
     // A listed file that is missing, or one outside the directory, is a clear error.
     std::fs::write(
