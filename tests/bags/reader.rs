@@ -276,12 +276,14 @@ fn a_rosbag2_directory_of_split_files_reads_as_the_one_file() {
         &BagReader::open(&one).unwrap(),
         &PairingTopics::default(),
         &cfg,
+        &admit,
     )
     .unwrap();
     let b = pair_bag(
         &BagReader::open(&bag).unwrap(),
         &PairingTopics::default(),
         &cfg,
+        &admit,
     )
     .unwrap();
     assert!(b.scan.damage.is_empty(), "{:?}", b.scan.damage);
