@@ -3,7 +3,7 @@
 //! simulated session, against the true geometry.
 
 use super::points::{read_bag_points, BagPairingArgs};
-use armcmm::{model, CalibrationFile};
+use armcmm::model;
 use std::path::PathBuf;
 
 #[derive(clap::Args)]
@@ -11,15 +11,15 @@ pub struct Args {
     /// Geometry to judge (calibration or nominal file).
     #[arg(long)]
     params: PathBuf,
-    /// The session: an MCAP file or a rosbag2 directory; several --bag are read in order.
-    #[arg(long, required = true)]
-    bag: Vec<PathBuf>,
+    /// The session (rosbag2 MCAP).
+    #[arg(long)]
+    bag: PathBuf,
     /// The true geometry of a simulated session (e.g. `bags/measurement.truth.yaml`).
     #[arg(long)]
     truth: Option<PathBuf>,
     /// Distance from the model (m) beyond which a reading counts as a gross error and is
     /// left out of the robust RMS.
-    #[arg(long, default_value_t = 0.3e-3)]
+    #[arg(long, default_value_t = 0.3e-3, allow_hyphen_values = true, value_parser = super::positive)]
     gross: f64,
     /// Print one JSON object.
     #[arg(long)]
@@ -46,8 +46,12 @@ fn median(v: &[f64]) -> f64 {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let cal = CalibrationFile::read(&args.params)?;
-    let truth = args.truth.as_ref().map(CalibrationFile::read).transpose()?;
+    let cal = super::read_geometry(&args.params, "--params")?;
+    let truth = args
+        .truth
+        .as_ref()
+        .map(|t| super::read_geometry(t, "--truth"))
+        .transpose()?;
     let points = read_bag_points(&args.bag, &args.pairing)?;
     let d_ref: Vec<f64> = points
         .iter()
@@ -67,7 +71,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if args.json {
         let mut j = serde_json::json!({
             "params": args.params.display().to_string(),
-            "bag": super::points::bag_names(&args.bag),
+            "bag": args.bag.display().to_string(),
             "points": points.len(),
             "rms_reference": rms(&d_ref),
             "median_reference": median(&d_ref),
@@ -85,7 +89,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     println!(
         "{} on {}: {} control points",
         args.params.display(),
-        super::points::bag_names(&args.bag),
+        args.bag.display(),
         points.len()
     );
     println!(

@@ -50,41 +50,45 @@ impl BagPairingArgs {
     }
 }
 
-/// The names of bags for messages: `a.mcap + b.mcap`.
-pub fn bag_names(bags: &[PathBuf]) -> String {
-    bags.iter()
-        .map(|b| b.display().to_string())
-        .collect::<Vec<_>>()
-        .join(" + ")
-}
-
-/// Pairs a recording (files or rosbag2 directories, read in order as one session) and
-/// prints the report and damage on stderr; the control points.
+/// Pairs a bag and prints the report and damage on stderr; the control points.
 pub fn read_bag_points(
-    bags: &[PathBuf],
+    bag: &std::path::Path,
     args: &BagPairingArgs,
 ) -> anyhow::Result<Vec<armcmm::ControlPoint>> {
-    let reader = BagReader::open_all(bags)?;
-    let bag = bag_names(bags);
+    Ok(read_bag_points_traced(bag, args)?.0)
+}
+
+/// As [`read_bag_points`], with the damage found in the bag (one line each) and the
+/// pairing report.
+pub fn read_bag_points_traced(
+    bag: &std::path::Path,
+    args: &BagPairingArgs,
+) -> anyhow::Result<(Vec<armcmm::ControlPoint>, Vec<String>, String)> {
+    let reader = BagReader::open(bag)?;
     let (topics, cfg, admit) = args.config();
     let p = pair_bag(&reader, &topics, &cfg, &admit)?;
-    eprintln!("{bag}: {}", p.report);
+    eprintln!("{}: {}", bag.display(), p.report);
+    let mut damage = Vec::new();
     for d in &p.scan.damage {
-        eprintln!("{bag}: damage: {d}");
+        eprintln!("{}: damage: {d}", bag.display());
+        damage.push(format!("{}: {d}", bag.display()));
     }
     let points = control_points(&p.outcomes);
     if points.is_empty() {
-        anyhow::bail!("{bag}: no control points could be paired ({})", p.report);
+        anyhow::bail!(
+            "{}: no control points could be paired ({})",
+            bag.display(),
+            p.report
+        );
     }
-    Ok(points)
+    Ok((points, damage, p.report.to_string()))
 }
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// The recording: an MCAP file or a rosbag2 directory; several --bag are read in
-    /// order as one session.
-    #[arg(long, required = true)]
-    bag: Vec<PathBuf>,
+    /// The bag (MCAP).
+    #[arg(long)]
+    bag: PathBuf,
     #[command(flatten)]
     pairing: BagPairingArgs,
 }

@@ -3,14 +3,12 @@
 
 use armcmm::bag::{BagReader, BagWriteOptions, BagWriter};
 use armcmm::replay::{replay, PROBE_TOPIC, REPLAY_ZSTD_LEVEL};
-use armcmm::CalibrationFile;
 use std::path::PathBuf;
 
 #[derive(clap::Args)]
 pub struct Args {
-    /// The recording to replay: MCAP files or rosbag2 directories, read in order.
-    #[arg(required = true)]
-    bag: Vec<PathBuf>,
+    /// The bag (MCAP) to replay.
+    bag: PathBuf,
     /// Calibration (or nominal geometry) file.
     #[arg(long)]
     params: PathBuf,
@@ -32,8 +30,8 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let cal = CalibrationFile::read(&args.params)?;
-    let bag = BagReader::open_all(&args.bag)?;
+    let cal = super::read_geometry(&args.params, "--params")?;
+    let bag = BagReader::open(&args.bag)?;
     let t0 = std::time::Instant::now();
     let (summary, written) = match &args.output {
         Some(path) => {

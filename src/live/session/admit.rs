@@ -103,6 +103,9 @@ impl Session {
     pub(super) fn on_reference(&mut self, now: Time, p: &PointStamped) {
         match self.admit.reference(p, now) {
             Ok(reading) => {
+                if reading.clock_reset {
+                    self.gather.restart_timeline();
+                }
                 self.refs_in.accept(secs(now), reading.stamp.as_secs_f64());
                 let r = reading.sample(&p.header.frame_id);
                 if self.cfg.auto_capture {
