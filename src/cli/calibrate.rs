@@ -2,7 +2,7 @@
 
 use super::{provenance, report_svg};
 use anyhow::{bail, Context};
-use armcmm::calib::{calibrate, Method, Options, Progress, Report, Stage};
+use armcmm::calib::{calibrate_setup, Method, Options, Progress, Report, Setup, Sigmas, Stage};
 use armcmm::{csv, ControlPoint};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::io::IsTerminal;
@@ -52,6 +52,32 @@ pub struct Args {
     #[arg(long, allow_hyphen_values = true, value_parser = super::whole,
           default_value_t = Options::default().folds)]
     folds: usize,
+    /// Estimate the reference instrument's pose (6 DOF) with the arm: the control points'
+    /// coordinates are in the instrument's frame. The file gains `registration:`
+    /// (frame_id, translation [x,y,z] m, rotation [x,y,z,w]; p_base = R·p + t).
+    #[arg(long)]
+    register: bool,
+    /// With --register and --points: the instrument's frame id to record (from a bag, the
+    /// reference points' own frame is recorded).
+    #[arg(long, default_value = "instrument")]
+    instrument_frame: String,
+    /// Cone-seat touches CSV: seat,theta0,theta1,alpha1,theta2,alpha2,theta3 (label,
+    /// rad); each seat's position is estimated.
+    #[arg(long)]
+    seats: Option<PathBuf>,
+    /// Ball-bar placements CSV: length,a_theta0..a_theta3,b_theta0..b_theta3 (m, rad).
+    #[arg(long)]
+    lengths: Option<PathBuf>,
+    /// Standard deviation of a control-point coordinate (m); estimated from the residuals
+    /// if absent.
+    #[arg(long)]
+    sigma_points: Option<f64>,
+    /// Standard deviation of a cone-seat touch coordinate (m); estimated if absent.
+    #[arg(long)]
+    sigma_seats: Option<f64>,
+    /// Standard deviation of a ball-bar length (m); estimated if absent.
+    #[arg(long)]
+    sigma_lengths: Option<f64>,
     /// Where to write the calibrated file (atomically; never written if the calibration
     /// fails or is worse than the nominal geometry).
     #[arg(long)]
@@ -64,6 +90,29 @@ pub struct Args {
     report: Option<PathBuf>,
 }
 
+/// The one frame of a bag's reference points (for registration); two or more frames are
+/// an error.
+fn reference_frame(path: &std::path::Path, topic: &str) -> anyhow::Result<String> {
+    let reader = armcmm::bag::BagReader::open(path)?;
+    let (msgs, _) = reader.read_topic::<armcmm::ros::msgs::PointStamped>(topic)?;
+    let mut frames: Vec<String> = Vec::new();
+    for (_, m) in &msgs {
+        if !frames.contains(&m.header.frame_id) {
+            frames.push(m.header.frame_id.clone());
+        }
+    }
+    match frames.len() {
+        0 => bail!("{}: no reference points on {topic}", path.display()),
+        1 => Ok(frames.remove(0)),
+        _ => bail!(
+            "{}: reference points on {topic} are in {} frames ({}); registration needs all of them in one instrument frame",
+            path.display(),
+            frames.len(),
+            frames.iter().map(|f| format!("`{f}`")).collect::<Vec<_>>().join(", ")
+        ),
+    }
+}
+
 /// Control points, a name for their source, the source's record for the calibration
 /// file, the damage found in it, and the pairing report (bags).
 pub struct Loaded {
@@ -72,22 +121,37 @@ pub struct Loaded {
     pub input: serde_norway::Value,
     pub damage: Vec<String>,
     pub pairing: Option<String>,
+    /// With --register: the instrument's frame id.
+    pub frame: Option<String>,
 }
 
 /// The control points and a name for their source. Exactly one source must be given.
 pub fn load_points(args: &Args) -> anyhow::Result<Loaded> {
     let sources = usize::from(args.points.is_some()) + usize::from(args.bag.is_some());
-    if sources != 1 {
-        bail!("give exactly one source of control points (--points CSV or --bag MCAP)");
+    let others = args.seats.is_some() || args.lengths.is_some();
+    if sources > 1 || (sources == 0 && !others) {
+        bail!("give exactly one source of control points (--points CSV or --bag MCAP), or cone seats (--seats) or ball bars (--lengths)");
+    }
+    if args.register && sources == 0 {
+        bail!("--register needs control points in the instrument's frame (--points CSV or --bag MCAP)");
     }
     if let Some(path) = &args.bag {
-        let (points, damage, report) = super::points::read_bag_points_traced(path, &args.pairing)?;
+        let (frame, pairing) = if args.register {
+            let frame = reference_frame(path, &args.pairing.reference_topic)?;
+            let mut pairing = args.pairing.clone();
+            pairing.frame = frame.clone();
+            (Some(frame), pairing)
+        } else {
+            (None, args.pairing.clone())
+        };
+        let (points, damage, report) = super::points::read_bag_points_traced(path, &pairing)?;
         return Ok(Loaded {
             points,
             source: path.display().to_string(),
             input: provenance::input("bag", path)?,
             damage,
             pairing: Some(report),
+            frame,
         });
     }
     if let Some(path) = &args.points {
@@ -101,9 +165,23 @@ pub fn load_points(args: &Args) -> anyhow::Result<Loaded> {
             input: provenance::input("points", path)?,
             damage: Vec::new(),
             pairing: None,
+            frame: args.register.then(|| args.instrument_frame.clone()),
         });
     }
-    bail!("no source of control points")
+    Ok(Loaded {
+        points: Vec::new(),
+        source: String::new(),
+        input: serde_norway::Value::Null,
+        damage: Vec::new(),
+        pairing: None,
+        frame: None,
+    })
+}
+
+fn open(path: &std::path::Path) -> anyhow::Result<std::io::BufReader<std::fs::File>> {
+    Ok(std::io::BufReader::new(
+        std::fs::File::open(path).with_context(|| format!("{}: cannot open", path.display()))?,
+    ))
 }
 
 /// The options that change the result, as the calibration file records them.
@@ -148,6 +226,11 @@ fn options(args: &Args) -> Options {
         population: args.population,
         threshold: args.threshold,
         folds: args.folds,
+        sigma: Sigmas {
+            points: args.sigma_points,
+            seats: args.sigma_seats,
+            lengths: args.sigma_lengths,
+        },
         ..Options::default()
     }
 }
@@ -183,6 +266,27 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let nominal_input = provenance::input("nominal", &args.nominal)?;
     let loaded = load_points(&args)?;
     let (points, source) = (&loaded.points, loaded.source.clone());
+    let seats = match &args.seats {
+        Some(p) => csv::read_seat_touches(open(p)?, &p.display().to_string())?,
+        None => Vec::new(),
+    };
+    let bars = match &args.lengths {
+        Some(p) => csv::read_bar_placements(open(p)?, &p.display().to_string())?,
+        None => Vec::new(),
+    };
+    let mut source = source;
+    for p in [&args.seats, &args.lengths].into_iter().flatten() {
+        if !source.is_empty() {
+            source.push_str(" and ");
+        }
+        source.push_str(&p.display().to_string());
+    }
+    let observations = Setup {
+        points,
+        register: loaded.frame.as_deref(),
+        seats: &seats,
+        bars: &bars,
+    };
     let opts = options(&args);
     let bar = progress_bar();
     let mut last_stage = None;
@@ -198,7 +302,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
         true
     };
-    let result = calibrate(&nominal, points, &opts, &mut on_progress);
+    let result = calibrate_setup(&nominal, &observations, &opts, &mut on_progress);
     bar.finish_and_clear();
     let report = result.with_context(|| format!("calibrating against {source}"))?;
     check_acceptable(&report)?;
@@ -330,6 +434,36 @@ fn print_summary(r: &Report, source: &str, args: &Args) {
         println!(
             "  not held at nominal (the GA's values kept): {}",
             r.not_held.join(", ")
+        );
+    }
+    for k in &r.kinds {
+        println!(
+            "  {}: {} observation(s), sigma {} ({}), RMS {} -> {}",
+            k.kind.name(),
+            k.count,
+            mm(k.sigma),
+            if k.sigma_estimated {
+                "estimated from the residuals"
+            } else {
+                "given"
+            },
+            mm(k.rms_before),
+            mm(k.rms_after)
+        );
+    }
+    if let Some(reg) = &r.registration {
+        let q = reg.rotation.quaternion();
+        println!(
+            "  registration of `{}`: translation [{:.6}, {:.6}, {:.6}] m, rotation [{:.9}, {:.9}, {:.9}, {:.9}] (x, y, z, w)",
+            reg.frame_id, reg.translation.x, reg.translation.y, reg.translation.z, q.i, q.j, q.k, q.w
+        );
+    }
+    if let Some(v) = &r.volume {
+        println!(
+            "  predicted 1-sigma position uncertainty over the working volume ({} poses within the joint limits): RMS {}, max {}",
+            v.poses,
+            mm(v.rms),
+            mm(v.max)
         );
     }
     println!("  wrote {}", args.output.display());

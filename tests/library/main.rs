@@ -17,5 +17,6 @@ mod props;
 mod scipy;
 mod security;
 mod session;
+mod setups;
 mod sim;
 mod touch;
