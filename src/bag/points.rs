@@ -1,11 +1,15 @@
 //! Control points from a bag: the joint and reference topics through the [`crate::pairing`]
 //! pairer, with the pairing report and the bag's damage.
 
-use super::reader::{BagReader, ScanReport, TopicCheck};
+use super::file::{BagReader, Damage, ScanReport};
+use super::topic::TopicCheck;
 use crate::error::Result;
 use crate::ingest::{Admission, AdmitOptions, Counts};
 use crate::pairing::{Outcome, Pairer, PairingConfig, PairingReport};
 use crate::ros::msgs::{JointState, PointStamped, Time};
+
+/// Joint history kept while pairing a recording (s).
+pub const REPLAY_HISTORY_S: f64 = 60.0;
 
 /// Topics to pair.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -56,8 +60,10 @@ pub fn pair_bag(
     }
     let mut admission = Admission::new(admit)?;
     let mut pairer = Pairer::new(PairingConfig {
-        // Offline, the whole recording is the history.
-        history: f64::MAX / 4.0,
+        // Messages come in log-time order: a minute of joint history (more if the window
+        // needs it) judges every reference that is not more than that late, in memory
+        // that does not grow with the recording.
+        history: REPLAY_HISTORY_S.max(4.0 * cfg.window),
         max_samples: usize::MAX,
         ..cfg.clone()
     })?;
@@ -92,7 +98,7 @@ pub fn pair_bag(
         Ok(())
     })?;
     if unstamped > 0 {
-        scan.damage.push(super::reader::Damage(format!(
+        scan.damage.push(Damage(format!(
             "{unstamped} messages have a zero header stamp; their log (receive) time is used"
         )));
     }
