@@ -262,8 +262,9 @@ fn yaml_text(v: &Value) -> String {
 }
 
 /// Test hook: `ARMCMM_TEST_SLOW_WRITE_MS` = pause (ms) after every 256 bytes written by
-/// [`write_atomic`], so a test can kill the process in the middle of a write.
-fn slow_write_delay() -> Option<std::time::Duration> {
+/// [`write_atomic`] (and before a history line is appended), so a test can kill the
+/// process in the middle of a write or between two.
+pub(crate) fn slow_write_delay() -> Option<std::time::Duration> {
     std::env::var("ARMCMM_TEST_SLOW_WRITE_MS")
         .ok()
         .and_then(|v| v.parse::<u64>().ok())

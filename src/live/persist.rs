@@ -1,7 +1,17 @@
 //! The live session's files: replacing the calibration in use while the node runs so that
-//! no good calibration is ever lost (the previous file kept beside it as `<file>.bak`, both
-//! written atomically, then the outcome appended to `<file>.history.jsonl`), and recording
-//! the gathered control points (CSV, readable by `armcmm calibrate --points`).
+//! no good calibration is ever lost, and recording the gathered control points (CSV,
+//! readable by `armcmm calibrate --points`).
+//!
+//! # Crash consistency
+//! Applying a calibration ([`apply`]) takes three steps, each complete on disk before the
+//! next: the file in use is copied to `<file>.bak` (atomically); the outcome is appended to
+//! `<file>.history.jsonl` with the new file's whole text (the intent); the new file
+//! replaces the old one (atomically). A process killed at any moment therefore leaves the
+//! file in use byte for byte either the previous file or the new one, and the history's
+//! last applied entry either is the file in use or is the intent that did not complete.
+//! At start, [`reconcile`] finds the second case (or a file changed by hand) and appends
+//! an entry recording the file found in use, so that the last applied entry of the history
+//! is always the file in use.
 //!
 //! The session never writes itself: it asks for a [`Write`], and its driver performs it
 //! ([`Write::perform`]) in the order asked and reports the result back. Whether a result
@@ -48,22 +58,45 @@ impl Write {
     }
 }
 
-/// Makes `new` the calibration in use at `path` ([`persist_with_backup`]), then records
-/// `entry` in its history. If the calibration cannot be written, the error is returned,
-/// nothing is recorded and the file in use is unchanged. Once it is written it is the
-/// calibration in use: a history line that then fails to append is logged as an error,
-/// not returned.
+/// Makes `new` the calibration in use at `path`: the current file is copied to
+/// `<path>.bak`, `entry` (with `file` set to the new file's text) is appended to the
+/// history, then `new` replaces the file (see the module docs). If any step fails the
+/// error is returned and the file in use is unchanged (a history entry appended before a
+/// failed last step is answered by the caller's entry, or by [`reconcile`] at the next
+/// start). Returns the backup path, if there was a file to back up.
 pub fn apply(path: &Path, new: &CalibrationFile, entry: &HistoryEntry) -> Result<Option<PathBuf>> {
-    let backup = persist_with_backup(path, new)?;
-    if let Err(e) = append_history(path, entry) {
-        log::error!("cannot append to the calibration history: {e}");
-    }
+    let text = new.to_yaml();
+    let backup = backup_current(path)?;
+    let mut entry = entry.clone();
+    entry.file = Some(text.clone());
+    append_history(path, &entry)?;
+    write_atomic(path, text.as_bytes())?;
     Ok(backup)
 }
+
+/// A number written as `null` when it was not finite (serde_json's way) reads back as NaN.
+fn nullable_f64<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<f64, D::Error> {
+    use serde::Deserialize as _;
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+}
+
+/// What [`HistoryEntry::event`] says when it is not given (older histories).
+fn calibrate_event() -> String {
+    EVENT_CALIBRATE.into()
+}
+
+/// [`HistoryEntry::event`] of a `~/calibrate` outcome.
+pub const EVENT_CALIBRATE: &str = "calibrate";
+/// [`HistoryEntry::event`] of the entry [`reconcile`] appends for the file found in use.
+pub const EVENT_FOUND_AT_START: &str = "found_at_start";
 
 /// One `~/calibrate` outcome with its evidence, a line of `<calibration>.history.jsonl`.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct HistoryEntry {
+    /// What the entry records: [`EVENT_CALIBRATE`] (a `~/calibrate` outcome) or
+    /// [`EVENT_FOUND_AT_START`] (see [`reconcile`]).
+    #[serde(default = "calibrate_event")]
+    pub event: String,
     /// Wall-clock time (s since the epoch).
     pub time_s: f64,
     pub method: String,
@@ -79,10 +112,14 @@ pub struct HistoryEntry {
     pub outliers: Vec<usize>,
     pub outliers_excluded: bool,
     /// RMS (m) of the calibration in use over the fitted points.
+    #[serde(deserialize_with = "nullable_f64")]
     pub rms_in_use: f64,
     /// RMS (m) of the nominal geometry, of the fit, and cross-validated.
+    #[serde(deserialize_with = "nullable_f64")]
     pub rms_before: f64,
+    #[serde(deserialize_with = "nullable_f64")]
     pub rms_after: f64,
+    #[serde(deserialize_with = "nullable_f64")]
     pub rms_validation: f64,
     /// The validation gate's verdict (`passed` or why not).
     pub gate: String,
@@ -91,6 +128,94 @@ pub struct HistoryEntry {
     /// be rebuilt from the history.
     pub previous: Vec<f64>,
     pub new: Vec<f64>,
+    /// The whole text of the file that became the calibration in use (entries with
+    /// `applied`; set by [`apply`] and [`reconcile`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub file: Option<String>,
+}
+
+/// Reads the whole entries of the history of `path`, in order (a torn last line, left by a
+/// kill, is skipped).
+pub fn read_history(path: &Path) -> Result<Vec<HistoryEntry>> {
+    let h = history_path(path);
+    let text = match std::fs::read_to_string(&h) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(Vec::new()),
+        Err(e) => return Err(Error::io(&h, e)),
+    };
+    Ok(text
+        .lines()
+        .filter_map(|l| serde_json::from_str::<HistoryEntry>(l).ok())
+        .collect())
+}
+
+/// Makes the history of `path` explain the file in use: if its last applied entry is not
+/// the file at `path` (an apply cut short by a kill after its intent was recorded, or a
+/// file changed by hand), appends an [`EVENT_FOUND_AT_START`] entry with the file's text
+/// and parameters and returns it. A history without an applied entry is left alone (the
+/// file in use was never applied by the node). The new entry carries the cross-validated
+/// RMS of the file found, if the history has one ([`applied_validation`]).
+pub fn reconcile(path: &Path) -> Result<Option<HistoryEntry>> {
+    let history = read_history(path)?;
+    let Some(last) = history.iter().rev().find(|e| e.applied) else {
+        return Ok(None);
+    };
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let cal = CalibrationFile::parse(&text, path)?;
+    let same_params = last.new.len() == cal.params.0.len()
+        && last
+            .new
+            .iter()
+            .zip(cal.params.0.iter())
+            .all(|(a, b)| a.to_bits() == b.to_bits());
+    let same_text = !matches!(last.file.as_deref(), Some(f) if f != text);
+    if same_params && same_text {
+        return Ok(None);
+    }
+    let interrupted = last.previous.len() == cal.params.0.len()
+        && last
+            .previous
+            .iter()
+            .zip(cal.params.0.iter())
+            .all(|(a, b)| a.to_bits() == b.to_bits());
+    let message = if interrupted {
+        format!(
+            "the {} calibration recorded at time {} was not written (the process stopped first); the previous file is in use",
+            last.method, last.time_s
+        )
+    } else {
+        format!(
+            "the file in use is not the calibration last applied (at time {}); it was changed outside the node",
+            last.time_s
+        )
+    };
+    let time_s = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs_f64())
+        .unwrap_or(0.0);
+    let entry = HistoryEntry {
+        event: EVENT_FOUND_AT_START.into(),
+        time_s,
+        method: String::new(),
+        forced: false,
+        apply: false,
+        applied: true,
+        points_total: 0,
+        points_used: 0,
+        outliers: Vec::new(),
+        outliers_excluded: false,
+        rms_in_use: f64::NAN,
+        rms_before: f64::NAN,
+        rms_after: f64::NAN,
+        rms_validation: applied_validation(path, &cal.params).unwrap_or(f64::NAN),
+        gate: String::new(),
+        message,
+        previous: last.new.clone(),
+        new: cal.params.0.to_vec(),
+        file: Some(text),
+    };
+    append_history(path, &entry)?;
+    Ok(Some(entry))
 }
 
 /// The history path of `path`: `<path>.history.jsonl`.
@@ -108,6 +233,9 @@ pub fn append_history(path: &Path, entry: &HistoryEntry) -> Result<()> {
     let mut line =
         serde_json::to_string(entry).map_err(|e| Error::Invalid(format!("history entry: {e}")))?;
     line.push('\n');
+    if let Some(pause) = crate::calfile::slow_write_delay() {
+        std::thread::sleep(pause);
+    }
     let mut f = std::fs::OpenOptions::new()
         .create(true)
         .append(true)
@@ -146,19 +274,25 @@ pub fn backup_path(path: &Path) -> PathBuf {
     PathBuf::from(s)
 }
 
-/// Writes `new` to `path`, first copying the current file (if any) to `<path>.bak`; both
-/// writes are atomic, so at every moment `path` holds a complete calibration. Returns the
-/// backup path if one was written.
-pub fn persist_with_backup(path: &Path, new: &CalibrationFile) -> Result<Option<PathBuf>> {
-    let backup = match std::fs::read(path) {
+/// Copies the file at `path` (if any) to `<path>.bak`, atomically. Returns the backup path
+/// if one was written.
+fn backup_current(path: &Path) -> Result<Option<PathBuf>> {
+    match std::fs::read(path) {
         Ok(old) => {
             let b = backup_path(path);
             write_atomic(&b, &old)?;
-            Some(b)
+            Ok(Some(b))
         }
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => None,
-        Err(e) => return Err(Error::io(path, e)),
-    };
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+        Err(e) => Err(Error::io(path, e)),
+    }
+}
+
+/// Writes `new` to `path`, first copying the current file (if any) to `<path>.bak`; both
+/// writes are atomic, so at every moment `path` holds a complete calibration. Returns the
+/// backup path if one was written. (No history: see [`apply`].)
+pub fn persist_with_backup(path: &Path, new: &CalibrationFile) -> Result<Option<PathBuf>> {
+    let backup = backup_current(path)?;
     new.write_atomic(path)?;
     Ok(backup)
 }
@@ -229,6 +363,7 @@ mod tests {
         let a = Params([0.1; 24]);
         assert_eq!(applied_validation(&p, &a), None);
         let mut e = HistoryEntry {
+            event: EVENT_CALIBRATE.into(),
             time_s: 1.0,
             method: "lm".into(),
             forced: false,
@@ -246,6 +381,7 @@ mod tests {
             message: "m".into(),
             previous: vec![0.0; 24],
             new: a.0.to_vec(),
+            file: None,
         };
         append_history(&p, &e).unwrap();
         e.applied = false;
@@ -263,6 +399,73 @@ mod tests {
         assert_eq!(text.lines().count(), 3);
         let first: HistoryEntry = serde_json::from_str(text.lines().next().unwrap()).unwrap();
         assert_eq!(first.outliers, vec![3]);
+    }
+
+    fn entry(previous: &Params, new: &Params) -> HistoryEntry {
+        HistoryEntry {
+            event: EVENT_CALIBRATE.into(),
+            time_s: 5.0,
+            method: "lm".into(),
+            forced: false,
+            apply: true,
+            applied: true,
+            points_total: 10,
+            points_used: 10,
+            outliers: vec![],
+            outliers_excluded: false,
+            rms_in_use: 1e-3,
+            rms_before: 1e-3,
+            rms_after: 1e-5,
+            rms_validation: 2e-5,
+            gate: "passed".into(),
+            message: "m".into(),
+            previous: previous.0.to_vec(),
+            new: new.0.to_vec(),
+            file: None,
+        }
+    }
+
+    #[test]
+    fn apply_records_the_intent_with_the_file_and_reconcile_explains_an_interrupted_one() {
+        let d = tmp("reconcile");
+        let p = d.join("cal.yaml");
+        let a = CalibrationFile::new(Params([0.1; 24]));
+        let b = CalibrationFile::new(Params([0.2; 24]));
+        a.write_atomic(&p).unwrap();
+        // No applied entry: the file the user gave is left alone.
+        assert_eq!(reconcile(&p).unwrap(), None);
+        assert!(!history_path(&p).exists());
+        // A complete apply: backup, history with the file's text, the file.
+        apply(&p, &b, &entry(&a.params, &b.params)).unwrap();
+        let h = read_history(&p).unwrap();
+        assert_eq!(h.len(), 1);
+        assert_eq!(h[0].file.as_deref(), Some(b.to_yaml().as_str()));
+        assert_eq!(std::fs::read_to_string(&p).unwrap(), b.to_yaml());
+        assert_eq!(
+            std::fs::read_to_string(backup_path(&p)).unwrap(),
+            a.to_yaml()
+        );
+        assert_eq!(reconcile(&p).unwrap(), None, "consistent");
+        // Killed after the intent of a third file, before the file: the second is in use.
+        let c = CalibrationFile::new(Params([0.3; 24]));
+        let mut e = entry(&b.params, &c.params);
+        e.file = Some(c.to_yaml());
+        append_history(&p, &e).unwrap();
+        let r = reconcile(&p).unwrap().expect("recorded");
+        assert_eq!(r.event, EVENT_FOUND_AT_START);
+        assert!(r.applied && r.message.contains("was not written"), "{r:?}");
+        assert_eq!(r.file.as_deref(), Some(b.to_yaml().as_str()));
+        assert_eq!(r.new, b.params.0.to_vec());
+        assert_eq!(r.previous, c.params.0.to_vec());
+        // The second file keeps the validation it was applied with.
+        assert_eq!(r.rms_validation, 2e-5);
+        assert_eq!(applied_validation(&p, &b.params), Some(2e-5));
+        assert_eq!(reconcile(&p).unwrap(), None, "recorded once");
+        // A file changed by hand is recorded too.
+        a.write_atomic(&p).unwrap();
+        let r = reconcile(&p).unwrap().expect("recorded");
+        assert!(r.message.contains("changed outside the node"), "{r:?}");
+        assert_eq!(read_history(&p).unwrap().len(), 4);
     }
 
     #[test]

@@ -194,8 +194,17 @@ pub struct Resume {
 }
 
 impl Resume {
-    /// Reads the points file and the calibration history named by `cfg`.
+    /// Reads the points file and the calibration history named by `cfg`, first making the
+    /// history explain the file in use ([`persist::reconcile`]: an apply cut short by a kill
+    /// is recorded).
     pub fn read(cfg: &NodeConfig, cal: &CalibrationFile) -> Result<Resume> {
+        if let Some(e) = persist::reconcile(&cfg.calibration_file)? {
+            log::warn!(
+                "calibration history of {}: {}; recorded",
+                cfg.calibration_file.display(),
+                e.message
+            );
+        }
         let points = persist::load_points(&cfg.points_file)?;
         if !points.is_empty() {
             log::info!(

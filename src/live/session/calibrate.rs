@@ -266,6 +266,7 @@ impl Session {
         };
         let applies = apply && verdict.is_ok();
         let entry = HistoryEntry {
+            event: crate::live::persist::EVENT_CALIBRATE.into(),
             time_s: secs(now),
             method: report.method.to_string(),
             forced: force,
@@ -286,6 +287,7 @@ impl Session {
             message: message.clone(),
             previous: previous.params.0.to_vec(),
             new: new_file.params.0.to_vec(),
+            file: None,
         };
         let response = CalibrateResponse {
             success,
