@@ -11,6 +11,7 @@ mod fuzz_corpus;
 mod interfaces;
 mod model;
 mod pairing;
+mod promises;
 mod props;
 mod scipy;
 mod security;
