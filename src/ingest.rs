@@ -208,6 +208,9 @@ pub struct ReferenceReading {
     pub point: Vector3<f64>,
     /// The stamp was zero and the receive time stands in.
     pub restamped: bool,
+    /// This reading's stamps went back and stayed there: the clock was reset, the joint
+    /// input's clock with it (see [`CLOCK_RESET_AFTER`]).
+    pub clock_reset: bool,
 }
 
 impl ReferenceReading {
@@ -228,7 +231,7 @@ pub struct Admission {
     refs: ReferenceChecker,
     max_stamp_lead: f64,
     zero_stamp: ZeroStamp,
-    /// Joint clock resets followed so far.
+    /// Clock resets followed so far, of either input.
     pub clock_resets: u64,
 }
 
@@ -328,13 +331,21 @@ impl Admission {
     ) -> std::result::Result<ReferenceReading, Rejection> {
         let point = self.refs.check_content(msg)?;
         let (stamp, restamped) = self.stamp(msg.header.stamp, now);
+        let resets = self.refs.stamps.resets;
         self.refs
             .stamps
             .check(stamp, self.clock(now), self.max_stamp_lead)?;
+        let clock_reset = self.refs.stamps.resets != resets;
+        if clock_reset {
+            self.clock_resets += 1;
+            // The joint encoders' clock is the same session's: it went back too.
+            self.joints.stamps.restart();
+        }
         Ok(ReferenceReading {
             stamp,
             point,
             restamped,
+            clock_reset,
         })
     }
 }
