@@ -18,5 +18,6 @@ mod props;
 mod scipy;
 mod security;
 mod session;
+mod setups;
 mod sim;
 mod touch;
