@@ -13,6 +13,7 @@ mod interfaces;
 mod layering;
 mod model;
 mod pairing;
+mod promises;
 mod props;
 mod scipy;
 mod security;
