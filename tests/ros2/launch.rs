@@ -90,6 +90,14 @@ fn launch_file_names_the_tour_calibration_and_starts_the_demo() {
     let log = std::fs::File::create(dir.join("node.log")).unwrap();
     let child = Command::new(&node_cmd[0])
         .args(&node_cmd[1..])
+        // The short demo below runs at --speed 20 on the clock: stillness judged to match
+        // (window / 20, speed limit x 20), as `armcmm demo --help` says.
+        .args([
+            "-p",
+            "pairing.window:=0.0025",
+            "-p",
+            "pairing.speed_limit:=0.04",
+        ])
         .current_dir(&tour)
         .env("ROS_DOMAIN_ID", domain)
         .env_remove("RUST_LOG")
