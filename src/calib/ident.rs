@@ -97,7 +97,7 @@ impl Identifiability {
 
 /// Scale of a column: its norm, or 1 for a zero column (so the direction stays in the
 /// basis, with a zero singular value).
-fn scale(norm: f64) -> f64 {
+pub(crate) fn scale(norm: f64) -> f64 {
     if norm > 0.0 {
         1.0 / norm
     } else {
@@ -147,44 +147,11 @@ pub fn identifiability_of_poses(
             "the Jacobian is not finite (non-finite joint readings or parameters)".into(),
         ));
     }
+    let norms = scale_columns(&mut jac);
     let mut column_norms = [0.0; N_PARAMS];
-    for (c, n) in column_norms.iter_mut().enumerate() {
-        *n = jac.column(c).norm();
-    }
-    let max_norm = column_norms.iter().cloned().fold(0.0, f64::max);
-    // Columns that are exactly zero (parameters that do not enter) or zero to rounding.
-    for n in column_norms.iter_mut() {
-        if *n <= 1e-14 * max_norm {
-            *n = 0.0;
-        }
-    }
-    for c in 0..N_PARAMS {
-        let s = if column_norms[c] > 0.0 {
-            1.0 / column_norms[c]
-        } else {
-            0.0
-        };
-        jac.column_mut(c).scale_mut(s);
-    }
-    // Householder QR first, then the SVD of the small triangular factor: the same singular
-    // values and right vectors, several times cheaper than an SVD of the tall matrix.
-    let r_factor = if jac.nrows() > N_PARAMS {
-        jac.qr().r()
-    } else {
-        jac
-    };
-    let svd = r_factor.svd(false, true);
-    let v_t = svd
-        .v_t
-        .ok_or_else(|| Error::Calibration("SVD of the Jacobian failed".into()))?;
-    let sv: Vec<f64> = svd.singular_values.iter().cloned().collect();
-    let smax = sv.first().cloned().unwrap_or(0.0);
-    let rank = sv.iter().filter(|&&s| s > tolerance * smax).count();
-    if rank == 0 {
-        return Err(Error::Calibration(
-            "the control points determine no parameter at all".into(),
-        ));
-    }
+    column_norms.copy_from_slice(&norms);
+    let (sv, v_t, rank) = right_singular(jac, N_PARAMS, tolerance, "the control points")?;
+    let smax = sv[0];
     // A parameter whose column is zero is exactly unidentifiable: its rounding-level
     // components in the identifiable directions are cleared, so it stays bit-exact.
     let mut identifiable = DMatrix::zeros(N_PARAMS, rank);
@@ -215,6 +182,51 @@ pub fn identifiability_of_poses(
         null_directions,
         identifiable,
     })
+}
+
+/// Scales every column of `jac` to unit norm in place and returns the norms; a column
+/// zero to rounding (at most 1e-14 of the largest) is set to zero and its norm reported as
+/// 0 (a parameter that does not enter).
+pub(crate) fn scale_columns(jac: &mut DMatrix<f64>) -> Vec<f64> {
+    let mut norms: Vec<f64> = jac.column_iter().map(|c| c.norm()).collect();
+    let max_norm = norms.iter().cloned().fold(0.0, f64::max);
+    for v in norms.iter_mut() {
+        if *v <= 1e-14 * max_norm {
+            *v = 0.0;
+        }
+    }
+    for (c, v) in norms.iter().enumerate() {
+        let s = if *v > 0.0 { 1.0 / v } else { 0.0 };
+        jac.column_mut(c).scale_mut(s);
+    }
+    norms
+}
+
+/// Singular values (descending), right singular vectors (rows of Vᵀ, `n` of them) and
+/// the rank at `tolerance` (relative to the largest singular value) of a column-scaled
+/// Jacobian with at least `n` rows. Householder QR first, then the SVD of the small
+/// triangular factor: the same singular values and right vectors, several times cheaper
+/// than an SVD of the tall matrix. `what` names the data in the error for rank 0.
+pub(crate) fn right_singular(
+    jac: DMatrix<f64>,
+    n: usize,
+    tolerance: f64,
+    what: &str,
+) -> Result<(Vec<f64>, DMatrix<f64>, usize)> {
+    let r_factor = if jac.nrows() > n { jac.qr().r() } else { jac };
+    let svd = r_factor.svd(false, true);
+    let v_t = svd
+        .v_t
+        .ok_or_else(|| Error::Calibration("SVD of the Jacobian failed".into()))?;
+    let sv: Vec<f64> = svd.singular_values.iter().cloned().collect();
+    let smax = sv.first().cloned().unwrap_or(0.0);
+    let rank = sv.iter().filter(|&&s| s > tolerance * smax).count();
+    if rank == 0 {
+        return Err(Error::Calibration(format!(
+            "{what} determine no parameter at all"
+        )));
+    }
+    Ok((sv, v_t, rank))
 }
 
 /// The rank the model supports at `params` for generic poses: the identifiability rank on

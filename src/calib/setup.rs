@@ -36,7 +36,9 @@
 //! is charged its share of the fitted degrees of freedom), alternating with the fit until
 //! the σ settle. The covariance of the estimate is (JᵀWJ)⁻¹ in the identifiable subspace.
 
-use super::ident::{name_rows, Identifiability, NullDirection};
+use super::ident::{
+    name_rows, right_singular, scale, scale_columns, Identifiability, NullDirection,
+};
 use super::{Method, Options, Progress, Stage};
 use crate::error::{Error, Result};
 use crate::model::batch::{jacobian_index, positions_and_jacobians, JointColumns, Positions};
@@ -691,20 +693,7 @@ fn analyse(
             "the Jacobian is not finite (non-finite joint readings or parameters)".into(),
         ));
     }
-    let mut norms = vec![0.0; n];
-    for (c, v) in norms.iter_mut().enumerate() {
-        *v = j.column(c).norm();
-    }
-    let max_norm = norms.iter().cloned().fold(0.0, f64::max);
-    for v in norms.iter_mut() {
-        if *v <= 1e-14 * max_norm {
-            *v = 0.0;
-        }
-    }
-    for (c, v) in norms.iter().enumerate() {
-        let s = if *v > 0.0 { 1.0 / v } else { 0.0 };
-        j.column_mut(c).scale_mut(s);
-    }
+    let norms = scale_columns(&mut j);
     // The exact symmetries of the set-up, which the linearisation at a start with
     // millimetre residuals does not show as null directions (a rotated or scaled residual
     // has the same norm but is not zero): they are projected out of the Jacobian, so they
@@ -724,26 +713,13 @@ fn analyse(
     if j.nrows() < n {
         j = j.resize_vertically(n, 0.0);
     }
-    let r_factor = if j.nrows() > n { j.qr().r() } else { j };
-    let svd = r_factor.svd(false, true);
-    let v_t = svd
-        .v_t
-        .ok_or_else(|| Error::Calibration("SVD of the Jacobian failed".into()))?;
-    let sv: Vec<f64> = svd.singular_values.iter().cloned().collect();
-    // nalgebra sorts singular values descending.
-    let smax = sv.first().cloned().unwrap_or(0.0);
-    let rank = sv.iter().filter(|&&s| s > tolerance * smax).count();
-    if rank == 0 {
-        return Err(Error::Calibration(
-            "the observations determine no parameter at all".into(),
-        ));
-    }
-    let unscale = |v: f64| if v > 0.0 { 1.0 / v } else { 1.0 };
+    let (sv, v_t, rank) = right_singular(j, n, tolerance, "the observations")?;
+    let smax = sv[0];
     let mut basis = DMatrix::zeros(n, rank);
     for c in 0..rank {
         for i in 0..n {
             if norms[i] > 0.0 {
-                basis[(i, c)] = v_t[(c, i)] * unscale(norms[i]);
+                basis[(i, c)] = v_t[(c, i)] * scale(norms[i]);
             }
         }
     }
@@ -792,7 +768,7 @@ fn analyse(
     let mut null = null_scaled.clone();
     for r in 0..null.nrows() {
         for i in 0..n {
-            null[(r, i)] *= unscale(norms[i]);
+            null[(r, i)] *= scale(norms[i]);
         }
     }
     let names = problem.column_names();
