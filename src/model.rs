@@ -106,6 +106,9 @@ pub(crate) trait Lanes:
     fn splat(v: f64) -> Self;
     /// `(sin, cos)` of every lane (rad).
     fn sin_cos(self) -> (Self, Self);
+    /// `self · a + b`: fused (one rounding) in the batch kernels, `self * a + b` for one
+    /// pose, so the scalar model keeps its plain IEEE operations.
+    fn mul_add(self, a: Self, b: Self) -> Self;
 }
 
 impl Lanes for f64 {
@@ -116,6 +119,10 @@ impl Lanes for f64 {
     #[inline(always)]
     fn sin_cos(self) -> (Self, Self) {
         f64::sin_cos(self)
+    }
+    #[inline(always)]
+    fn mul_add(self, a: Self, b: Self) -> Self {
+        self * a + b
     }
 }
 
@@ -157,6 +164,15 @@ impl<T: Lanes> V3<T> {
     #[inline(always)]
     fn scale(self, k: T) -> Self {
         V3::new(self.x * k, self.y * k, self.z * k)
+    }
+    /// `self · k + o`, component by component (see [`Lanes::mul_add`]).
+    #[inline(always)]
+    fn scale_add(self, k: T, o: Self) -> Self {
+        V3::new(
+            self.x.mul_add(k, o.x),
+            self.y.mul_add(k, o.y),
+            self.z.mul_add(k, o.z),
+        )
     }
 }
 
@@ -200,32 +216,44 @@ struct Angles<T> {
     alpha: [(T, T); 2],
 }
 
+/// The six model angles (rad) of encoder readings `q`, in [`Angles`] order: theta0..theta3,
+/// then alpha1, alpha2.
+#[inline(always)]
+pub(crate) fn model_angles<T: Lanes>(p: &Params, q: &[T; 6]) -> [T; 6] {
+    [
+        q[0] + T::splat(p.theta_offset(0)),
+        q[1] + T::splat(p.theta_offset(1)),
+        q[3] + T::splat(p.theta_offset(2)),
+        q[5] + T::splat(p.theta_offset(3)),
+        q[2] + T::splat(p.alpha_offset(1)),
+        q[4] + T::splat(p.alpha_offset(2)),
+    ]
+}
+
 #[inline(always)]
 fn angles<T: Lanes>(p: &Params, q: &[T; 6]) -> Angles<T> {
+    let a = model_angles(p, q);
     Angles {
         theta: [
-            (q[0] + T::splat(p.theta_offset(0))).sin_cos(),
-            (q[1] + T::splat(p.theta_offset(1))).sin_cos(),
-            (q[3] + T::splat(p.theta_offset(2))).sin_cos(),
-            (q[5] + T::splat(p.theta_offset(3))).sin_cos(),
+            a[0].sin_cos(),
+            a[1].sin_cos(),
+            a[2].sin_cos(),
+            a[3].sin_cos(),
         ],
-        alpha: [
-            (q[2] + T::splat(p.alpha_offset(1))).sin_cos(),
-            (q[4] + T::splat(p.alpha_offset(2))).sin_cos(),
-        ],
+        alpha: [a[4].sin_cos(), a[5].sin_cos()],
     }
 }
 
 /// `Rot(X, alpha) · v` given (sin, cos) of alpha.
 #[inline(always)]
 fn rot_x<T: Lanes>((sa, ca): (T, T), v: V3<T>) -> V3<T> {
-    V3::new(v.x, ca * v.y - sa * v.z, sa * v.y + ca * v.z)
+    V3::new(v.x, ca.mul_add(v.y, -(sa * v.z)), sa.mul_add(v.y, ca * v.z))
 }
 
 /// `Rot(Z, theta) · v` given (sin, cos) of theta.
 #[inline(always)]
 fn rot_z<T: Lanes>((st, ct): (T, T), v: V3<T>) -> V3<T> {
-    V3::new(ct * v.x - st * v.y, st * v.x + ct * v.y, v.z)
+    V3::new(ct.mul_add(v.x, -(st * v.y)), st.mul_add(v.x, ct * v.y), v.z)
 }
 
 /// A pair unit applied to a point `q` of its own frame: returns the point in the previous
@@ -253,8 +281,8 @@ fn unit_step<T: Lanes>(p: &Params, i: usize, th: (T, T), al: (T, T), q: V3<T>) -
 fn tip_in_frame2<T: Lanes>(p: &Params, (st, ct): (T, T)) -> V3<T> {
     let (a3, s3) = (T::splat(p.a(3)), T::splat(p.s(3)));
     V3::new(
-        a3 * ct + s3 * st,
-        a3 * st - s3 * ct - T::splat(p.r(3)),
+        a3.mul_add(ct, s3 * st),
+        a3.mul_add(st, -(s3 * ct)) - T::splat(p.r(3)),
         T::splat(p.d(3)),
     )
 }
@@ -264,8 +292,8 @@ fn tip_in_frame2<T: Lanes>(p: &Params, (st, ct): (T, T)) -> V3<T> {
 fn base<T: Lanes>(p: &Params, (s0, c0): (T, T), q: V3<T>) -> V3<T> {
     let r0 = T::splat(p.r(0));
     V3::new(
-        -r0 * c0 + s0 * q.y + c0 * q.z,
-        -r0 * s0 - c0 * q.y + s0 * q.z,
+        c0.mul_add(q.z, s0.mul_add(q.y, -r0 * c0)),
+        s0.mul_add(q.z, (-c0).mul_add(q.y, -r0 * s0)),
         T::splat(p.a(0)) + q.x,
     )
 }
@@ -363,8 +391,8 @@ fn unit_columns<T: Lanes>(
     rot: &[V3<T>; 3],
     cols: &mut impl Columns<T>,
 ) -> [V3<T>; 3] {
-    let m0 = rot[0].scale(ct) + rot[1].scale(st);
-    let m1 = rot[1].scale(ct) - rot[0].scale(st);
+    let m0 = rot[0].scale_add(ct, rot[1].scale(st));
+    let m1 = rot[1].scale_add(ct, -rot[0].scale(st));
     let m2 = rot[2];
     let u = match twist {
         Some((_, u)) => u,
@@ -375,11 +403,15 @@ fn unit_columns<T: Lanes>(
     cols.set(idx::R + i, -rot[1]);
     cols.set(idx::A + i, m0);
     cols.set(idx::S + i, -m1);
-    cols.set(idx::THETA + i, m1.scale(vx) - m0.scale(vy));
+    cols.set(idx::THETA + i, m1.scale_add(vx, -m0.scale(vy)));
     match twist {
         Some(((sa, ca), u)) => {
-            cols.set(idx::ALPHA + i, m2.scale(u.y) - m1.scale(u.z));
-            [m0, m1.scale(ca) + m2.scale(sa), m2.scale(ca) - m1.scale(sa)]
+            cols.set(idx::ALPHA + i, m2.scale_add(u.y, -m1.scale(u.z)));
+            [
+                m0,
+                m1.scale_add(ca, m2.scale(sa)),
+                m2.scale_add(ca, -m1.scale(sa)),
+            ]
         }
         None => [m0, m1, m2],
     }

@@ -7,36 +7,45 @@
 //! allocated per pose: the caller keeps the columns and reuses them.
 //!
 //! The arithmetic is that of [`super::position`] and [`super::position_and_jacobian`]
-//! with one difference: `sin_cos` is a branchless polynomial (Cody–Waite reduction by
+//! with two differences: `sin_cos` is a branchless polynomial (Cody–Waite reduction by
 //! π/2, Cephes' minimax polynomials on [-π/4, π/4]) that vectorises, instead of the C
-//! library's call. It agrees with `f64::sin_cos` to within 2 ulp (absolute 4.5e-16 on
-//! unit values), so a position agrees with [`super::position`] to about 1e-15 m on a
-//! metre-sized arm. Angles beyond ±1e5 rad, or not finite, fall back to the scalar model.
+//! library's call; and each `a·b + c` of the chain is one fused multiply-add (one
+//! rounding instead of two). `sin_cos` agrees with `f64::sin_cos` to within 2 ulp
+//! (absolute 4.5e-16 on unit values), so a position agrees with [`super::position`] to
+//! about 1e-15 m on a metre-sized arm. Angles beyond ±1e5 rad, or not finite, fall back
+//! to the scalar model.
 //!
-//! On x86-64 the kernels are compiled for AVX-512 and AVX2 as well as the baseline, and
-//! the widest the processor has is picked at run time. All paths do the same IEEE
-//! operations in the same order (no fused multiply-add), so results are bit-identical
-//! whatever the processor.
+//! On x86-64 the kernels are compiled for AVX-512 and for AVX2, both with FMA, and the
+//! widest the processor has is picked at run time; both do the same operations in the
+//! same order, so their results are bit-identical. A processor without AVX2 and FMA
+//! (x86-64 before 2013) gets the scalar model pose by pose: same API, slower, results
+//! within the same 1e-15 m. Other architectures run the kernels as compiled for them
+//! (fused multiply-adds in hardware on aarch64).
 
 mod block;
+mod kernels;
 
-use super::{position_and_columns, position_lanes, Columns, Lanes, V3};
 use crate::params::{Joints, Params, N_JOINTS, N_PARAMS};
-use block::{poly_sin_cos, Block};
+#[cfg(not(target_arch = "x86_64"))]
+use kernels::{jacobians_kernel, positions_kernel, sin_cos_kernel};
+#[cfg(target_arch = "x86_64")]
+use kernels::{jacobians_scalar, positions_scalar, sin_cos_scalar};
 
-/// Calls `$f` compiled for the widest vector unit the processor has.
+/// Calls `$f` compiled for the widest vector unit the processor has; on an x86-64
+/// processor without AVX2 and FMA, `$fallback` (the scalar model) instead.
 macro_rules! dispatch {
-    ($f:ident($($a:expr),*)) => {{
+    ($f:ident($($a:expr),*) else $fallback:ident) => {{
         #[cfg(target_arch = "x86_64")]
         {
-            if std::arch::is_x86_feature_detected!("avx512f") {
-                // SAFETY: the processor has AVX-512F, the only feature the function adds.
+            use std::arch::is_x86_feature_detected as has;
+            if has!("avx512f") && has!("fma") {
+                // SAFETY: the processor has AVX-512F and FMA, the features the function adds.
                 unsafe { wide::$f::avx512($($a),*) }
-            } else if std::arch::is_x86_feature_detected!("avx2") {
-                // SAFETY: the processor has AVX2, the only feature the function adds.
+            } else if has!("avx2") && has!("fma") {
+                // SAFETY: the processor has AVX2 and FMA, the features the function adds.
                 unsafe { wide::$f::avx2($($a),*) }
             } else {
-                $f($($a),*)
+                $fallback($($a),*)
             }
         }
         #[cfg(not(target_arch = "x86_64"))]
@@ -45,12 +54,6 @@ macro_rules! dispatch {
         }
     }};
 }
-
-/// Poses per block of the kernels (the vector width they are written for).
-const LANES: usize = 8;
-
-/// Largest |angle| (rad) the polynomial `sin_cos` takes; beyond it the scalar model runs.
-const MAX_ANGLE: f64 = 1e5;
 
 /// Joint readings of many poses (rad), one column per encoder in [`crate::JOINT_NAMES`]
 /// order.
@@ -126,6 +129,11 @@ impl JointColumns {
     pub fn pose(&self, i: usize) -> Joints {
         std::array::from_fn(|k| self.cols[k][i])
     }
+
+    /// The columns as slices, as the kernels take them.
+    fn slices(&self) -> [&[f64]; N_JOINTS] {
+        std::array::from_fn(|k| self.cols[k].as_slice())
+    }
 }
 
 /// Probe positions of many poses (m), one column per coordinate.
@@ -180,7 +188,7 @@ pub fn jacobian_index(parameter: usize, coordinate: usize, pose: usize, n: usize
 pub fn positions(p: &Params, q: &JointColumns, out: &mut Positions) {
     out.resize(q.len());
     let [x, y, z] = [&mut out.x, &mut out.y, &mut out.z];
-    dispatch!(positions_kernel(p, &q.cols, x, y, z));
+    dispatch!(positions_kernel(p, &q.slices(), x, y, z) else positions_scalar);
 }
 
 /// Probe positions (m) and Jacobians (m/m, m/rad; paper column order) of every pose of
@@ -197,7 +205,7 @@ pub fn positions_and_jacobians(
     // The kernel sets every entry: no need to clear old values.
     jac.resize(3 * N_PARAMS * n, 0.0);
     let [x, y, z] = [&mut out.x, &mut out.y, &mut out.z];
-    dispatch!(jacobians_kernel(p, &q.cols, x, y, z, jac));
+    dispatch!(jacobians_kernel(p, &q.slices(), x, y, z, jac) else jacobians_scalar);
 }
 
 /// `(sin, cos)` of each value of `x` into `s` and `c` (resized): the polynomial the
@@ -205,7 +213,7 @@ pub fn positions_and_jacobians(
 pub fn sin_cos_columns(x: &[f64], s: &mut Vec<f64>, c: &mut Vec<f64>) {
     s.resize(x.len(), 0.0);
     c.resize(x.len(), 0.0);
-    dispatch!(sin_cos_kernel(x, s, c));
+    dispatch!(sin_cos_kernel(x, s, c) else sin_cos_scalar);
 }
 
 /// The kernels compiled with wider vector units (x86-64).
@@ -216,211 +224,32 @@ mod wide {
             pub(super) mod $name {
                 #[allow(unused_imports)]
                 use super::super::*;
-                #[target_feature(enable = "avx512f")]
+                use super::super::kernels::$name as kernel;
+                #[target_feature(enable = "avx512f,fma")]
                 pub(in super::super) unsafe fn avx512($($arg: $ty),*) {
-                    super::super::$name($($arg),*)
+                    kernel($($arg),*)
                 }
-                #[target_feature(enable = "avx2")]
+                #[target_feature(enable = "avx2,fma")]
                 pub(in super::super) unsafe fn avx2($($arg: $ty),*) {
-                    super::super::$name($($arg),*)
+                    kernel($($arg),*)
                 }
             }
         };
     }
     variants!(positions_kernel(
         p: &Params,
-        q: &[Vec<f64>; N_JOINTS],
+        q: &[&[f64]; N_JOINTS],
         x: &mut [f64],
         y: &mut [f64],
         z: &mut [f64]
     ));
     variants!(jacobians_kernel(
         p: &Params,
-        q: &[Vec<f64>; N_JOINTS],
+        q: &[&[f64]; N_JOINTS],
         x: &mut [f64],
         y: &mut [f64],
         z: &mut [f64],
         jac: &mut [f64]
     ));
     variants!(sin_cos_kernel(x: &[f64], s: &mut [f64], c: &mut [f64]));
-}
-
-/// Whether every model angle of the block is within the polynomial's range.
-#[inline(always)]
-fn in_range(p: &Params, q: &[Block; N_JOINTS]) -> bool {
-    let offsets = [
-        p.theta_offset(0),
-        p.theta_offset(1),
-        p.alpha_offset(1),
-        p.theta_offset(2),
-        p.alpha_offset(2),
-        p.theta_offset(3),
-    ];
-    let mut ok = true;
-    for (col, offset) in q.iter().zip(offsets) {
-        for v in col.0 {
-            // `<=` is false for NaN, so a NaN reading also takes the scalar path.
-            ok &= (v + offset).abs() <= MAX_ANGLE;
-        }
-    }
-    ok
-}
-
-/// The block of poses `start ..` (at most [`LANES`]), padded with zero readings; and
-/// how many poses it holds.
-#[inline(always)]
-fn load_block(q: &[Vec<f64>; N_JOINTS], start: usize) -> ([Block; N_JOINTS], usize) {
-    let m = (q[0].len() - start).min(LANES);
-    let mut b = [Block::splat(0.0); N_JOINTS];
-    for (dst, src) in b.iter_mut().zip(q) {
-        let src = &src[start..start + m];
-        if let Ok(full) = <&[f64; LANES]>::try_from(src) {
-            dst.0 = *full;
-        } else {
-            dst.0[..m].copy_from_slice(src);
-        }
-    }
-    (b, m)
-}
-
-/// Pose `l` of a block.
-#[inline(always)]
-fn lane(b: &[Block; N_JOINTS], l: usize) -> Joints {
-    std::array::from_fn(|k| b[k].0[l])
-}
-
-/// Writes lanes `..m` of `v` at `start` of the columns.
-#[inline(always)]
-fn store(v: &V3<Block>, start: usize, m: usize, x: &mut [f64], y: &mut [f64], z: &mut [f64]) {
-    put(&mut x[start..start + m], &v.x);
-    put(&mut y[start..start + m], &v.y);
-    put(&mut z[start..start + m], &v.z);
-}
-
-/// Copies the first `dst.len()` lanes of `v` into `dst`.
-#[inline(always)]
-fn put(dst: &mut [f64], v: &Block) {
-    if let Ok(full) = <&mut [f64; LANES]>::try_from(&mut *dst) {
-        *full = v.0;
-    } else {
-        let m = dst.len();
-        dst.copy_from_slice(&v.0[..m]);
-    }
-}
-
-/// A block computed pose by pose with the scalar model (angles out of range): the
-/// position, and with `cols` the Jacobian columns.
-#[inline(never)]
-fn scalar_block(
-    p: &Params,
-    b: &[Block; N_JOINTS],
-    m: usize,
-    mut cols: Option<&mut [V3<Block>; N_PARAMS]>,
-) -> V3<Block> {
-    let mut pos = V3::<Block>::zero();
-    let mut c = [V3::<f64>::zero(); N_PARAMS];
-    for l in 0..m {
-        let v = position_and_columns::<f64>(p, &lane(b, l), &mut c);
-        (pos.x.0[l], pos.y.0[l], pos.z.0[l]) = (v.x, v.y, v.z);
-        if let Some(cols) = cols.as_deref_mut() {
-            for (dst, src) in cols.iter_mut().zip(c) {
-                (dst.x.0[l], dst.y.0[l], dst.z.0[l]) = (src.x, src.y, src.z);
-            }
-        }
-    }
-    pos
-}
-
-#[inline(always)]
-fn positions_kernel(
-    p: &Params,
-    q: &[Vec<f64>; N_JOINTS],
-    x: &mut [f64],
-    y: &mut [f64],
-    z: &mut [f64],
-) {
-    let n = q[0].len();
-    let mut start = 0;
-    while start < n {
-        let (b, m) = load_block(q, start);
-        let v = if in_range(p, &b) {
-            position_lanes(p, &b)
-        } else {
-            scalar_block(p, &b, m, None)
-        };
-        store(&v, start, m, x, y, z);
-        start += m;
-    }
-}
-
-/// Jacobian columns of a full block written straight into the stacked slice.
-struct Stacked<'a> {
-    jac: &'a mut [f64],
-    start: usize,
-    n: usize,
-}
-
-impl Columns<Block> for Stacked<'_> {
-    #[inline(always)]
-    fn set(&mut self, c: usize, v: V3<Block>) {
-        for (k, v) in [v.x, v.y, v.z].into_iter().enumerate() {
-            let at = jacobian_index(c, k, self.start, self.n);
-            if let Some(dst) = self.jac.get_mut(at..at + LANES) {
-                put(dst, &v);
-            }
-        }
-    }
-}
-
-#[inline(always)]
-fn jacobians_kernel(
-    p: &Params,
-    q: &[Vec<f64>; N_JOINTS],
-    x: &mut [f64],
-    y: &mut [f64],
-    z: &mut [f64],
-    jac: &mut [f64],
-) {
-    let n = q[0].len();
-    let mut start = 0;
-    while start < n {
-        let (b, m) = load_block(q, start);
-        let v = if m == LANES && in_range(p, &b) {
-            let mut sink = Stacked {
-                jac: &mut *jac,
-                start,
-                n,
-            };
-            position_and_columns(p, &b, &mut sink)
-        } else {
-            // The last, partial block, or angles out of range.
-            let mut cols = [V3::zero(); N_PARAMS];
-            let v = if in_range(p, &b) {
-                position_and_columns(p, &b, &mut cols)
-            } else {
-                scalar_block(p, &b, m, Some(&mut cols))
-            };
-            for (c, col) in cols.iter().enumerate() {
-                for (k, v) in [&col.x, &col.y, &col.z].into_iter().enumerate() {
-                    let at = jacobian_index(c, k, start, n);
-                    put(&mut jac[at..at + m], v);
-                }
-            }
-            v
-        };
-        store(&v, start, m, x, y, z);
-        start += m;
-    }
-}
-
-#[inline(always)]
-fn sin_cos_kernel(x: &[f64], s: &mut [f64], c: &mut [f64]) {
-    for ((x, s), c) in x.iter().zip(s.iter_mut()).zip(c.iter_mut()) {
-        (*s, *c) = poly_sin_cos(*x);
-    }
-    for ((x, s), c) in x.iter().zip(s.iter_mut()).zip(c.iter_mut()) {
-        if !(x.abs() <= MAX_ANGLE) {
-            (*s, *c) = x.sin_cos();
-        }
-    }
 }

@@ -150,7 +150,7 @@ fn parameters_that_do_not_enter_have_exactly_zero_columns() {
 fn angles_out_of_range_fall_back_to_the_scalar_model_exactly() {
     let p = nominal();
     let mut poses = random_poses(20, 9);
-    poses[3][2] = 2e6; // far beyond the polynomial's range: the block of 8 goes scalar
+    poses[3][2] = 2e6; // far beyond the polynomial's range: its block (poses 0..16) goes scalar
     poses[12][0] = f64::NAN;
     let cols = JointColumns::from_poses(&poses);
     let (mut out, mut out_j, mut jac) = (Positions::new(), Positions::new(), Vec::new());

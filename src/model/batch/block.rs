@@ -1,20 +1,19 @@
-//! The number the batch kernels compute on: one value for each of `LANES` poses at once
+//! The number the batch kernels compute on: one value for each of `N` poses at once
 //! (`Block`), with the branchless polynomial `sin_cos` (`poly_sin_cos`) that lets the
 //! whole chain vectorise.
 
-use super::LANES;
 use crate::model::Lanes;
 
-/// [`LANES`] values the model is computed on at once, with the polynomial `sin_cos`.
+/// `N` values the model is computed on at once, with the polynomial `sin_cos`.
 #[derive(Clone, Copy)]
-pub(super) struct Block(pub(super) [f64; LANES]);
+pub(super) struct Block<const N: usize>(pub(super) [f64; N]);
 
 macro_rules! lane_op {
     ($tr:ident, $f:ident, $op:tt) => {
-        impl std::ops::$tr for Block {
-            type Output = Block;
+        impl<const N: usize> std::ops::$tr for Block<N> {
+            type Output = Self;
             #[inline(always)]
-            fn $f(self, o: Block) -> Block {
+            fn $f(self, o: Self) -> Self {
                 Block(std::array::from_fn(|l| self.0[l] $op o.0[l]))
             }
         }
@@ -24,44 +23,50 @@ lane_op!(Add, add, +);
 lane_op!(Sub, sub, -);
 lane_op!(Mul, mul, *);
 
-impl std::ops::Neg for Block {
-    type Output = Block;
+impl<const N: usize> std::ops::Neg for Block<N> {
+    type Output = Self;
     #[inline(always)]
-    fn neg(self) -> Block {
+    fn neg(self) -> Self {
         Block(self.0.map(|v| -v))
     }
 }
 
-impl Lanes for Block {
+impl<const N: usize> Lanes for Block<N> {
     #[inline(always)]
     fn splat(v: f64) -> Self {
-        Block([v; LANES])
+        Block([v; N])
     }
     #[inline(always)]
     fn sin_cos(self) -> (Self, Self) {
-        let mut s = [0.0; LANES];
-        let mut c = [0.0; LANES];
-        for l in 0..LANES {
+        let mut s = [0.0; N];
+        let mut c = [0.0; N];
+        for l in 0..N {
             (s[l], c[l]) = poly_sin_cos(self.0[l]);
         }
         (Block(s), Block(c))
+    }
+    #[inline(always)]
+    fn mul_add(self, a: Self, b: Self) -> Self {
+        Block(std::array::from_fn(|l| self.0[l].mul_add(a.0[l], b.0[l])))
     }
 }
 
 /// `(sin x, cos x)` for |x| ≤ `MAX_ANGLE`, without branches or calls.
 ///
 /// `x = k·π/2 + r` with `k` the nearest integer to `x·2/π` (found by adding 1.5·2⁵²,
-/// which also leaves `k mod 4` in the low bits) and π/2 split into three parts whose
-/// products with `k` are exact (Cody–Waite); then Cephes' `sin.c` polynomials for
-/// |r| ≤ π/4 and the quadrant's swap and signs.
+/// which also leaves `k mod 4` in the low bits); `r = x − k·P1 − k·P2` by two fused
+/// multiply-adds with π/2 = P1 + P2 (Cody–Waite with FMA: the first is exact for
+/// |x| ≥ 1 and rounded once below, the second adds k·1.5e-33 ≤ 1e-28 rad of error);
+/// then Cephes' `sin.c` polynomials for |r| ≤ π/4 and the quadrant's swap and signs.
+/// Every multiply-add is fused (one rounding): the kernels run only where the processor
+/// has FMA.
 #[inline(always)]
 pub(super) fn poly_sin_cos(x: f64) -> (f64, f64) {
     const TWO_OVER_PI: f64 = std::f64::consts::FRAC_2_PI;
     const SHIFT: f64 = 6_755_399_441_055_744.0; // 1.5 · 2^52
-                                                // π/2 = P1 + P2 + P3, P1 and P2 with few enough bits that k·P1, k·P2 are exact.
-    const P1: f64 = 1.570_796_251_296_997_070_31;
-    const P2: f64 = 7.549_789_415_861_596_353_36e-8;
-    const P3: f64 = 5.390_302_858_158_119_052_90e-15;
+                                                // π/2 = P1 + P2 − 1.5e-33: P1 is π/2 rounded, P2 the rest rounded.
+    const P1: f64 = std::f64::consts::FRAC_PI_2;
+    const P2: f64 = 6.123_233_995_736_766e-17;
     const S: [f64; 6] = [
         1.589_623_015_765_465_680_60e-10,
         -2.505_074_776_285_780_728_66e-8,
@@ -78,15 +83,15 @@ pub(super) fn poly_sin_cos(x: f64) -> (f64, f64) {
         -1.388_888_888_887_305_641_16e-3,
         4.166_666_666_666_659_292_18e-2,
     ];
-    let shifted = x * TWO_OVER_PI + SHIFT;
+    let shifted = x.mul_add(TWO_OVER_PI, SHIFT);
     let k = shifted.to_bits();
     let kf = shifted - SHIFT;
-    let r = ((x - kf * P1) - kf * P2) - kf * P3;
+    let r = (-kf).mul_add(P2, (-kf).mul_add(P1, x));
     let z = r * r;
-    let ps = ((((S[0] * z + S[1]) * z + S[2]) * z + S[3]) * z + S[4]) * z + S[5];
-    let pc = ((((C[0] * z + C[1]) * z + C[2]) * z + C[3]) * z + C[4]) * z + C[5];
-    let sin_r = r + r * (z * ps);
-    let cos_r = (1.0 - 0.5 * z) + z * z * pc;
+    let horner = |p: &[f64; 6]| p[1..].iter().fold(p[0], |acc, &c| acc.mul_add(z, c));
+    let (ps, pc) = (horner(&S), horner(&C));
+    let sin_r = (r * z).mul_add(ps, r);
+    let cos_r = (z * z).mul_add(pc, (-0.5f64).mul_add(z, 1.0));
     // Quadrant k mod 4: (sin, cos) = (s, c), (c, -s), (-s, -c), (-c, s).
     let swap = k & 1 != 0;
     let (s, c) = if swap { (cos_r, sin_r) } else { (sin_r, cos_r) };
