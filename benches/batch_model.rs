@@ -1,9 +1,10 @@
 //! The batch model API against its floor, one core, batches of 1,000 poses.
 //!
-//! Run: `cargo bench --bench batch_model`. Four kernels are timed round-robin in the same
+//! Run: `cargo bench --bench batch_model`. Five kernels are timed round-robin in the same
 //! run, so load on a shared machine hits them alike: the floor (six `f64::sin_cos` calls
 //! per pose, summed), the batch's own vectorised `sin_cos` on the same six angles, batch
-//! positions, and batch positions with the 3×24 Jacobian. Each round times every kernel
+//! positions, batch positions with the 3×24 Jacobian, and the Jacobian's store floor (the
+//! same 72 f64 per pose written with `fill`, no arithmetic). Each round times every kernel
 //! over a short window (a few batches); the figure is the best window of 200 rounds (the
 //! one least disturbed by other processes), with the median beside it as the spread.
 //! Targets: positions ≤ 15 ns/pose, with the Jacobian ≤ 30 ns/pose.
@@ -47,6 +48,8 @@ fn main() {
     let (mut s, mut c) = (Vec::new(), Vec::new());
     let (mut out, mut out2) = (Positions::new(), Positions::new());
     let mut jac = Vec::new();
+    let mut stores = vec![0.0; 72 * POSES];
+    let mut fill_value = 0.0;
 
     let mut kernels: Vec<(&str, Box<dyn FnMut()>)> = vec![
         (
@@ -67,6 +70,14 @@ fn main() {
             "batch positions + Jacobian",
             Box::new(|| {
                 positions_and_jacobians(black_box(&params), black_box(&cols), &mut out2, &mut jac)
+            }),
+        ),
+        (
+            "store floor: 72 f64 per pose (fill)",
+            Box::new(|| {
+                fill_value += 1.0;
+                stores.fill(black_box(fill_value));
+                black_box(&mut stores);
             }),
         ),
     ];
@@ -100,5 +111,10 @@ fn main() {
         best[3],
         best[3] / floor,
         if best[3] <= 30.0 { "met" } else { "NOT met" },
+    );
+    println!(
+        "  the Jacobian's 72 outputs per pose alone take {:.2} ns/pose to write; its arithmetic beyond the positions: {:.2} ns/pose if none of it overlapped the stores",
+        best[4],
+        best[3] - best[2] - best[4],
     );
 }

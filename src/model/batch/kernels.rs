@@ -252,3 +252,62 @@ pub(super) fn sin_cos_scalar(x: &[f64], s: &mut [f64], c: &mut [f64]) {
         (*s, *c) = x.sin_cos();
     }
 }
+
+#[cfg(test)]
+mod tests {
+    //! The fallback for processors without FMA against the kernels (run here as compiled
+    //! for the baseline: fused multiply-adds from the C library, same results).
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn the_scalar_fallback_agrees_with_the_kernels() {
+        let p = Params([
+            0.0, 0.06, 0.05, 0.04, 0.03, 0.045, 0.035, 0.025, 0.0, 0.04, 0.04, 0.025, 0.2, 0.6,
+            0.55, 0.15, 0.01, -0.02, 0.03, 0.0, 0.0, 0.02, -0.01, 0.0,
+        ]);
+        let mut rng = rand::rngs::StdRng::seed_from_u64(3);
+        let n = 37;
+        let cols: [Vec<f64>; N_JOINTS] =
+            std::array::from_fn(|_| (0..n).map(|_| rng.gen_range(-7.0..7.0)).collect());
+        let q: [&[f64]; N_JOINTS] = std::array::from_fn(|k| cols[k].as_slice());
+        let run = |jacobians: bool, scalar: bool| {
+            let (mut x, mut y, mut z) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+            let mut jac = vec![f64::NAN; 72 * n];
+            match (jacobians, scalar) {
+                (false, false) => positions_kernel(&p, &q, &mut x, &mut y, &mut z),
+                (false, true) => positions_scalar(&p, &q, &mut x, &mut y, &mut z),
+                (true, false) => jacobians_kernel(&p, &q, &mut x, &mut y, &mut z, &mut jac),
+                (true, true) => jacobians_scalar(&p, &q, &mut x, &mut y, &mut z, &mut jac),
+            }
+            [x, y, z, jac].concat()
+        };
+        for jacobians in [false, true] {
+            // Positions, then (with the Jacobian) its 72 n entries.
+            let len = if jacobians { 75 * n } else { 3 * n };
+            let (a, b) = (run(jacobians, false), run(jacobians, true));
+            for (i, (a, b)) in a[..len].iter().zip(&b[..len]).enumerate() {
+                assert!(
+                    (a - b).abs() <= 1e-14,
+                    "entry {i} (jacobians {jacobians}): kernel {a}, scalar {b}"
+                );
+            }
+        }
+        let x: Vec<f64> = cols.concat();
+        let (mut s, mut c, mut s2, mut c2) = (
+            vec![0.0; 6 * n],
+            vec![0.0; 6 * n],
+            vec![0.0; 6 * n],
+            vec![0.0; 6 * n],
+        );
+        sin_cos_kernel(&x, &mut s, &mut c);
+        sin_cos_scalar(&x, &mut s2, &mut c2);
+        for i in 0..6 * n {
+            assert!(
+                (s[i] - s2[i]).abs() <= 2.0 * f64::EPSILON
+                    && (c[i] - c2[i]).abs() <= 2.0 * f64::EPSILON
+            );
+        }
+    }
+}
