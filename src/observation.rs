@@ -36,6 +36,23 @@ pub struct SeatTouch {
     pub line: usize,
 }
 
+/// The seats of `touches` (their labels) in order of first appearance, and for each
+/// touch the index of its seat in that list.
+pub fn seats_of(touches: &[SeatTouch]) -> (Vec<&str>, Vec<usize>) {
+    let mut labels: Vec<&str> = Vec::new();
+    let seat = touches
+        .iter()
+        .map(|t| match labels.iter().position(|l| *l == t.seat) {
+            Some(k) => k,
+            None => {
+                labels.push(&t.seat);
+                labels.len() - 1
+            }
+        })
+        .collect();
+    (labels, seat)
+}
+
 /// One placement of a ball bar: the joints with the probe in the nest at end `a` and at
 /// end `b`.
 #[derive(Debug, Clone, Copy, PartialEq)]

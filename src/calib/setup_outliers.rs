@@ -56,15 +56,10 @@ pub(crate) fn flag(
 /// Replaces each touch's residual (rows from `start`, three per touch, in `seats` order)
 /// by its offset from the coordinate-wise median of its seat's residuals.
 fn recentre_on_seat_medians(e: &mut DVector<f64>, start: usize, seats: &[SeatTouch]) {
-    let mut labels: Vec<&str> = Vec::new();
-    for t in seats {
-        if !labels.contains(&t.seat.as_str()) {
-            labels.push(&t.seat);
-        }
-    }
-    for label in labels {
+    let (labels, seat_of) = crate::observation::seats_of(seats);
+    for k in 0..labels.len() {
         let rows: Vec<usize> = (0..seats.len())
-            .filter(|&i| seats[i].seat == label)
+            .filter(|&i| seat_of[i] == k)
             .map(|i| start + 3 * i)
             .collect();
         for c in 0..3 {

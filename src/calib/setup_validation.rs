@@ -34,12 +34,7 @@ pub(crate) fn cross_validate(
     opts: &Options,
     progress: &mut dyn FnMut(&Progress) -> bool,
 ) -> crate::error::Result<Option<(f64, usize)>> {
-    let mut seat_labels: Vec<&str> = Vec::new();
-    for t in observations.seats {
-        if !seat_labels.contains(&t.seat.as_str()) {
-            seat_labels.push(&t.seat);
-        }
-    }
+    let (seat_labels, _) = crate::observation::seats_of(observations.seats);
     let (n_points, n_seats) = (observations.points.len(), seat_labels.len());
     let units = n_points + n_seats + observations.bars.len();
     let folds = opts.folds.min(units);

@@ -58,9 +58,6 @@ impl<'a> Problem<'a> {
                 ));
             }
         }
-        let mut seat_labels: Vec<String> = Vec::new();
-        let mut seat_of = Vec::with_capacity(setup.seats.len());
-        let mut counts: Vec<(usize, usize)> = Vec::new(); // (touches, first line)
         for t in setup.seats {
             if t.joints.iter().any(|v| !v.is_finite()) {
                 return bad(format!(
@@ -68,16 +65,13 @@ impl<'a> Problem<'a> {
                     t.seat, t.line
                 ));
             }
-            let k = match seat_labels.iter().position(|l| *l == t.seat) {
-                Some(k) => k,
-                None => {
-                    seat_labels.push(t.seat.clone());
-                    counts.push((0, t.line));
-                    seat_labels.len() - 1
-                }
-            };
-            counts[k].0 += 1;
-            seat_of.push(k);
+        }
+        let (labels, seat_of) = crate::observation::seats_of(setup.seats);
+        let seat_labels: Vec<String> = labels.into_iter().map(str::to_owned).collect();
+        // (touches, line of the first) per seat.
+        let mut counts = vec![(0usize, 0usize); seat_labels.len()];
+        for (t, &k) in setup.seats.iter().zip(&seat_of).rev() {
+            counts[k] = (counts[k].0 + 1, t.line);
         }
         if seat_labels.len() == 1 && setup.points.is_empty() && setup.bars.is_empty() {
             return bad(format!(
