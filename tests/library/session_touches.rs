@@ -17,14 +17,7 @@ use rand::SeedableRng;
 const MS: i64 = 1_000_000;
 
 fn limits() -> JointLimits {
-    JointLimits([
-        (-2.9, 2.9),
-        (-1.4, 1.4),
-        (-2.9, 2.9),
-        (0.15 * std::f64::consts::PI, 0.9 * std::f64::consts::PI),
-        (-2.9, 2.9),
-        (-2.0, 2.0),
-    ])
+    crate::support::calib::elbow_limits()
 }
 
 /// `n` joint states 10 ms apart from `t`, still at `q`; the next stamp.

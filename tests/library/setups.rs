@@ -25,16 +25,8 @@ fn python() -> String {
     )
 }
 
-/// Elbow on one side, as the reference's pose sampler keeps it.
 fn limits() -> JointLimits {
-    JointLimits([
-        (-2.9, 2.9),
-        (-1.4, 1.4),
-        (-2.9, 2.9),
-        (0.15 * std::f64::consts::PI, 0.9 * std::f64::consts::PI),
-        (-2.9, 2.9),
-        (-2.0, 2.0),
-    ])
+    crate::support::calib::elbow_limits()
 }
 
 fn random_poses(n: usize, seed: u64) -> Vec<Joints> {

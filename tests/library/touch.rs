@@ -3,7 +3,6 @@
 
 use crate::support::common;
 
-use armcmm::params::JointLimits;
 use armcmm::sim::touch::{self, IK_TOLERANCE};
 use armcmm::{model, CalibrationFile};
 use nalgebra::Vector3;
@@ -12,15 +11,7 @@ use rand::SeedableRng;
 #[test]
 fn seat_touches_share_their_seat_within_the_scatter() {
     let nom = CalibrationFile::read(common::nominal_path()).unwrap();
-    // Elbow limited to one side, as on arms whose elbow cannot pass straight.
-    let limits = JointLimits([
-        (-2.9, 2.9),
-        (-1.4, 1.4),
-        (-2.9, 2.9),
-        (0.15 * std::f64::consts::PI, 0.9 * std::f64::consts::PI),
-        (-2.9, 2.9),
-        (-2.0, 2.0),
-    ]);
+    let limits = crate::support::calib::elbow_limits();
     let mut rng = rand::rngs::StdRng::seed_from_u64(8);
     let seats = touch::seat_positions(&nom.params, 6, &limits, &mut rng);
     for (i, a) in seats.iter().enumerate() {

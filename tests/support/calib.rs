@@ -48,3 +48,16 @@ pub fn write_points(path: &std::path::Path, pts: &[ControlPoint]) {
     let f = std::fs::File::create(path).expect("create csv");
     armcmm::csv::write_control_points(std::io::BufWriter::new(f), pts).expect("write csv");
 }
+
+/// Joint limits with the elbow (joint 4) on one side, as an operator holds an arm whose
+/// elbow cannot pass straight, and as the reference's pose sampler keeps it.
+pub fn elbow_limits() -> armcmm::params::JointLimits {
+    armcmm::params::JointLimits([
+        (-2.9, 2.9),
+        (-1.4, 1.4),
+        (-2.9, 2.9),
+        (0.15 * std::f64::consts::PI, 0.9 * std::f64::consts::PI),
+        (-2.9, 2.9),
+        (-2.0, 2.0),
+    ])
+}

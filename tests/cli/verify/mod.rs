@@ -29,16 +29,8 @@ fn python() -> String {
     )
 }
 
-/// Elbow on one side, as an operator holds it.
 fn limits() -> JointLimits {
-    JointLimits([
-        (-2.9, 2.9),
-        (-1.4, 1.4),
-        (-2.9, 2.9),
-        (0.15 * std::f64::consts::PI, 0.9 * std::f64::consts::PI),
-        (-2.9, 2.9),
-        (-2.0, 2.0),
-    ])
+    crate::support::calib::elbow_limits()
 }
 
 fn joints_csv(j: &Joints) -> String {
