@@ -531,7 +531,13 @@ fn setups_vs_scipy(nom: &CalibrationFile) {
         k["fit_s"].as_f64().expect("fit_s"),
         k["fit_median_s"].as_f64().expect("fit_median_s"),
     );
-    let sb_between = frame_free(&sb.params, &scipy_params(&k), &fresh);
+    // The reference has no outlier rule: the same minimum is the fit that keeps them all.
+    let sb_all = run_sb(&Options {
+        keep_outliers: true,
+        ..given.clone()
+    });
+    let sb_between = frame_free(&sb_all.params, &scipy_params(&k), &fresh);
+    let sb_default_between = frame_free(&sb.params, &scipy_params(&k), &fresh);
 
     println!("| what ({reps} runs each) | best (ms) | median (ms) | ratio to scipy's fit (best / median) |");
     println!("|---|---|---|---|");
@@ -572,8 +578,16 @@ fn setups_vs_scipy(nom: &CalibrationFile) {
         sb_between,
         reg.iterations,
         reg.total_evaluations,
-        sb.iterations,
-        sb.total_evaluations
+        sb_all.iterations,
+        sb_all.total_evaluations
+    );
+    println!(
+        "Seats + bar with the default outlier rule (the timed runs): {} of {} observations flagged (indices, touches then placements: {:?}), excluded: {}; held-out predictions {:.2e} m from scipy's (which keeps all).\n",
+        sb.outliers.len(),
+        sb.points_total,
+        sb.outliers,
+        sb.outliers_excluded,
+        sb_default_between,
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
