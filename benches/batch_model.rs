@@ -87,6 +87,9 @@ fn main() {
     }
     for _ in 0..ROUNDS {
         for ((_, k), t) in kernels.iter_mut().zip(times.iter_mut()) {
+            // One untimed batch first: each window starts with its own data in cache, not
+            // evicted by the kernel before it (the Jacobian and the fill write 576 kB).
+            k();
             let t0 = Instant::now();
             for _ in 0..REPEAT {
                 k();

@@ -1,5 +1,5 @@
-//! The batch kernels: poses go through in blocks of [`LANES`], each value of the chain a
-//! [`Block`] of one number per pose. A block with an angle out of the polynomial's range,
+//! The batch kernels: poses go through in blocks of [`POSITION_LANES`] or
+//! [`JACOBIAN_LANES`], each value of the chain a [`Block`] of one number per pose. A block with an angle out of the polynomial's range,
 //! or not finite, is computed pose by pose with the scalar model.
 
 use super::block::{poly_sin_cos, Block};
@@ -7,24 +7,29 @@ use super::jacobian_index;
 use crate::model::{model_angles, position_and_columns, position_lanes, Columns, V3};
 use crate::params::{Joints, Params, N_JOINTS, N_PARAMS};
 
-/// Poses per block: four AVX2 registers per value, enough independent work in flight for
-/// the polynomials' latency (measured against 4 and 8 in `benches/batch_model.rs`).
-const LANES: usize = 16;
+/// Poses per block of the positions kernel: four AVX2 registers per value, enough
+/// independent polynomials in flight for their latency.
+const POSITION_LANES: usize = 16;
+
+/// Poses per block of the Jacobian kernel: narrower, as its 24 columns keep more values
+/// alive (widths measured in `benches/batch_model.rs`: 16 for positions, 8 here).
+const JACOBIAN_LANES: usize = 8;
 
 /// Largest |angle| (rad) the polynomial `sin_cos` takes; beyond it the scalar model runs.
 const MAX_ANGLE: f64 = 1e5;
 
-type Chain = Block<LANES>;
-
-/// The readings of poses `start ..` (at most [`LANES`]), padded with zeros, and how many
-/// poses they are.
+/// The readings of poses `start ..` (at most `N`), padded with zeros, and how many poses
+/// they are.
 #[inline(always)]
-fn load_block(q: &[&[f64]; N_JOINTS], start: usize) -> ([Chain; N_JOINTS], usize) {
-    let m = (q[0].len() - start).min(LANES);
-    let mut b = [Block([0.0; LANES]); N_JOINTS];
+fn load_block<const N: usize>(
+    q: &[&[f64]; N_JOINTS],
+    start: usize,
+) -> ([Block<N>; N_JOINTS], usize) {
+    let m = (q[0].len() - start).min(N);
+    let mut b = [Block([0.0; N]); N_JOINTS];
     for (dst, src) in b.iter_mut().zip(q) {
         let src = &src[start..start + m];
-        if let Ok(full) = <&[f64; LANES]>::try_from(src) {
+        if let Ok(full) = <&[f64; N]>::try_from(src) {
             dst.0 = *full;
         } else {
             dst.0[..m].copy_from_slice(src);
@@ -35,7 +40,7 @@ fn load_block(q: &[&[f64]; N_JOINTS], start: usize) -> ([Chain; N_JOINTS], usize
 
 /// Whether every model angle of the block is within the polynomial's range.
 #[inline(always)]
-fn in_range(p: &Params, q: &[Chain; N_JOINTS]) -> bool {
+fn in_range<const N: usize>(p: &Params, q: &[Block<N>; N_JOINTS]) -> bool {
     // `<=` is false for NaN, so a NaN reading also takes the scalar path.
     model_angles(p, q)
         .iter()
@@ -45,14 +50,14 @@ fn in_range(p: &Params, q: &[Chain; N_JOINTS]) -> bool {
 
 /// Pose `l` of a block.
 #[inline(always)]
-fn pose(q: &[Chain; N_JOINTS], l: usize) -> Joints {
+fn pose<const N: usize>(q: &[Block<N>; N_JOINTS], l: usize) -> Joints {
     std::array::from_fn(|k| q[k].0[l])
 }
 
 /// Copies the first `dst.len()` lanes of `v` into `dst`.
 #[inline(always)]
-fn put(dst: &mut [f64], v: &Chain) {
-    if let Ok(full) = <&mut [f64; LANES]>::try_from(&mut *dst) {
+fn put<const N: usize>(dst: &mut [f64], v: &Block<N>) {
+    if let Ok(full) = <&mut [f64; N]>::try_from(&mut *dst) {
         *full = v.0;
     } else {
         let m = dst.len();
@@ -70,7 +75,7 @@ struct Out<'a> {
 impl Out<'_> {
     /// Writes lanes `..m` of `v` at pose `start`.
     #[inline(always)]
-    fn block(&mut self, v: &V3<Chain>, start: usize, m: usize) {
+    fn block<const N: usize>(&mut self, v: &V3<Block<N>>, start: usize, m: usize) {
         put(&mut self.x[start..start + m], &v.x);
         put(&mut self.y[start..start + m], &v.y);
         put(&mut self.z[start..start + m], &v.z);
@@ -95,7 +100,7 @@ pub(super) fn positions_kernel(
     let mut out = Out { x, y, z };
     let mut start = 0;
     while start < n {
-        let (b, m) = load_block(q, start);
+        let (b, m) = load_block::<POSITION_LANES>(q, start);
         if in_range(p, &b) {
             out.block(&position_lanes(p, &b), start, m);
         } else {
@@ -114,12 +119,12 @@ struct Stacked<'a> {
     n: usize,
 }
 
-impl Columns<Chain> for Stacked<'_> {
+impl<const N: usize> Columns<Block<N>> for Stacked<'_> {
     #[inline(always)]
-    fn set(&mut self, c: usize, v: V3<Chain>) {
+    fn set(&mut self, c: usize, v: V3<Block<N>>) {
         for (k, v) in [v.x, v.y, v.z].into_iter().enumerate() {
             let at = jacobian_index(c, k, self.start, self.n);
-            if let Some(dst) = self.jac.get_mut(at..at + LANES) {
+            if let Some(dst) = self.jac.get_mut(at..at + N) {
                 put(dst, &v);
             }
         }
@@ -155,7 +160,7 @@ pub(super) fn jacobians_kernel(
     let mut out = Out { x, y, z };
     let mut start = 0;
     while start < n {
-        let (b, m) = load_block(q, start);
+        let (b, m) = load_block::<JACOBIAN_LANES>(q, start);
         if !in_range(p, &b) {
             for l in 0..m {
                 let i = start + l;
@@ -166,7 +171,7 @@ pub(super) fn jacobians_kernel(
                 };
                 out.pose(position_and_columns::<f64>(p, &pose(&b, l), &mut sink), i);
             }
-        } else if m == LANES {
+        } else if m == JACOBIAN_LANES {
             let mut sink = Stacked {
                 jac: &mut *jac,
                 start,
