@@ -209,7 +209,7 @@ impl From<V3<f64>> for Vector3<f64> {
 
 /// Sines and cosines of the six model angles of one pose.
 #[derive(Clone, Copy)]
-struct Angles<T> {
+pub(crate) struct Angles<T> {
     /// (sin, cos) of theta0..theta3 (model angles, offsets included).
     theta: [(T, T); 4],
     /// (sin, cos) of alpha1, alpha2.
@@ -220,13 +220,23 @@ struct Angles<T> {
 /// then alpha1, alpha2.
 #[inline(always)]
 pub(crate) fn model_angles<T: Lanes>(p: &Params, q: &[T; 6]) -> [T; 6] {
+    let off = angle_offsets(p);
+    std::array::from_fn(|k| q[ANGLE_JOINTS[k]] + T::splat(off[k]))
+}
+
+/// The encoder behind each model angle, in [`model_angles`] order.
+pub(crate) const ANGLE_JOINTS: [usize; 6] = [0, 1, 3, 5, 2, 4];
+
+/// The offset (rad) added to each encoder reading, in [`model_angles`] order.
+#[inline(always)]
+pub(crate) fn angle_offsets(p: &Params) -> [f64; 6] {
     [
-        q[0] + T::splat(p.theta_offset(0)),
-        q[1] + T::splat(p.theta_offset(1)),
-        q[3] + T::splat(p.theta_offset(2)),
-        q[5] + T::splat(p.theta_offset(3)),
-        q[2] + T::splat(p.alpha_offset(1)),
-        q[4] + T::splat(p.alpha_offset(2)),
+        p.theta_offset(0),
+        p.theta_offset(1),
+        p.theta_offset(2),
+        p.theta_offset(3),
+        p.alpha_offset(1),
+        p.alpha_offset(2),
     ]
 }
 
@@ -307,7 +317,12 @@ pub fn position(p: &Params, q: &Joints) -> Vector3<f64> {
 /// [`position`] in lanes.
 #[inline(always)]
 pub(crate) fn position_lanes<T: Lanes>(p: &Params, q: &[T; 6]) -> V3<T> {
-    let g = angles(p, q);
+    position_of_angles(p, &angles(p, q))
+}
+
+/// [`position_lanes`] from the sines and cosines of the model angles.
+#[inline(always)]
+pub(crate) fn position_of_angles<T: Lanes>(p: &Params, g: &Angles<T>) -> V3<T> {
     let p2 = tip_in_frame2(p, g.theta[3]);
     let p1 = unit_step(p, 2, g.theta[2], g.alpha[1], p2).out;
     let p0 = unit_step(p, 1, g.theta[1], g.alpha[0], p1).out;
@@ -344,7 +359,16 @@ pub(crate) fn position_and_columns<T: Lanes>(
     q: &[T; 6],
     cols: &mut impl Columns<T>,
 ) -> V3<T> {
-    let g = angles(p, q);
+    columns_of_angles(p, &angles(p, q), cols)
+}
+
+/// [`position_and_columns`] from the sines and cosines of the model angles.
+#[inline(always)]
+pub(crate) fn columns_of_angles<T: Lanes>(
+    p: &Params,
+    g: &Angles<T>,
+    cols: &mut impl Columns<T>,
+) -> V3<T> {
     let p2 = tip_in_frame2(p, g.theta[3]);
     let step2 = unit_step(p, 2, g.theta[2], g.alpha[1], p2);
     let step1 = unit_step(p, 1, g.theta[1], g.alpha[0], step2.out);

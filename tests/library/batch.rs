@@ -149,8 +149,10 @@ fn parameters_that_do_not_enter_have_exactly_zero_columns() {
 #[test]
 fn angles_out_of_range_fall_back_to_the_scalar_model_exactly() {
     let p = nominal();
-    let mut poses = random_poses(20, 9);
-    poses[3][2] = 2e6; // far beyond the polynomial's range: its block (poses 0..16) goes scalar
+    // Kernels work in chunks of 256 poses: the first holds both bad poses and goes scalar.
+    let n = 300;
+    let mut poses = random_poses(n, 9);
+    poses[3][2] = 2e6; // far beyond the polynomial's range
     poses[12][0] = f64::NAN;
     let cols = JointColumns::from_poses(&poses);
     let (mut out, mut out_j, mut jac) = (Positions::new(), Positions::new(), Vec::new());
@@ -163,7 +165,7 @@ fn angles_out_of_range_fall_back_to_the_scalar_model_exactly() {
             assert_eq!(out_j.get(i)[k].to_bits(), want[k].to_bits(), "pose {i}");
             for c in 0..N_PARAMS {
                 assert_eq!(
-                    jac[jacobian_index(c, k, i, 20)].to_bits(),
+                    jac[jacobian_index(c, k, i, n)].to_bits(),
                     want_j[(k, c)].to_bits()
                 );
             }
@@ -173,9 +175,9 @@ fn angles_out_of_range_fall_back_to_the_scalar_model_exactly() {
     let want = position(&p, &poses[12]);
     assert!(out.get(12)[0].is_nan() && out.get(12)[1].is_nan() && want.x.is_nan());
     assert_eq!(out.get(12)[2].to_bits(), want.z.to_bits());
-    // The blocks without such angles are unaffected.
-    let want = position(&p, &poses[19]);
-    assert!((out.get(19)[0] - want.x).abs() <= POSITION_TOL);
+    // The chunk without such angles is unaffected.
+    let want = position(&p, &poses[n - 1]);
+    assert!((out.get(n - 1)[0] - want.x).abs() <= POSITION_TOL);
 }
 
 #[test]

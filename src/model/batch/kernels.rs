@@ -1,58 +1,28 @@
-//! The batch kernels: poses go through in blocks of [`POSITION_LANES`] or
-//! [`JACOBIAN_LANES`], each value of the chain a [`Block`] of one number per pose. A block with an angle out of the polynomial's range,
-//! or not finite, is computed pose by pose with the scalar model.
+//! The batch kernels, in two passes over chunks of [`CHUNK`] poses: first the sines and
+//! cosines of the chunk's six model angles, one angle at a time (simple loops that keep the
+//! polynomials' constants in registers); then the chain in blocks of [`POSITION_LANES`] or
+//! [`JACOBIAN_LANES`] poses, each value a [`Block`] of one number per pose, reading the
+//! sines and cosines back from the L1 cache. A chunk with an angle out of the polynomial's
+//! range, or not finite, is computed pose by pose with the scalar model.
 
 use super::block::{poly_sin_cos, Block};
 use super::jacobian_index;
-use crate::model::{model_angles, position_and_columns, position_lanes, Columns, V3};
+use crate::model::{
+    angle_offsets, columns_of_angles, position_and_columns, position_lanes, position_of_angles,
+    Angles, Columns, ANGLE_JOINTS, V3,
+};
 use crate::params::{Joints, Params, N_JOINTS, N_PARAMS};
 
-/// Poses per block of the positions kernel: four AVX2 registers per value, enough
-/// independent polynomials in flight for their latency.
+/// Poses per block of the positions chain (four AVX2 registers per value).
 const POSITION_LANES: usize = 16;
 
-/// Poses per block of the Jacobian kernel: narrower, as its 24 columns keep more values
-/// alive (widths measured in `benches/batch_model.rs`: 16 for positions, 8 here).
+/// Poses per block of the Jacobian chain: narrower, as its 24 columns keep more values
+/// alive (widths 4, 8, 16 measured in `benches/batch_model.rs`: 16 best for positions, 8
+/// here).
 const JACOBIAN_LANES: usize = 8;
 
 /// Largest |angle| (rad) the polynomial `sin_cos` takes; beyond it the scalar model runs.
 const MAX_ANGLE: f64 = 1e5;
-
-/// The readings of poses `start ..` (at most `N`), padded with zeros, and how many poses
-/// they are.
-#[inline(always)]
-fn load_block<const N: usize>(
-    q: &[&[f64]; N_JOINTS],
-    start: usize,
-) -> ([Block<N>; N_JOINTS], usize) {
-    let m = (q[0].len() - start).min(N);
-    let mut b = [Block([0.0; N]); N_JOINTS];
-    for (dst, src) in b.iter_mut().zip(q) {
-        let src = &src[start..start + m];
-        if let Ok(full) = <&[f64; N]>::try_from(src) {
-            dst.0 = *full;
-        } else {
-            dst.0[..m].copy_from_slice(src);
-        }
-    }
-    (b, m)
-}
-
-/// Whether every model angle of the block is within the polynomial's range.
-#[inline(always)]
-fn in_range<const N: usize>(p: &Params, q: &[Block<N>; N_JOINTS]) -> bool {
-    // `<=` is false for NaN, so a NaN reading also takes the scalar path.
-    model_angles(p, q)
-        .iter()
-        .flat_map(|a| a.0)
-        .fold(true, |ok, v| ok & (v.abs() <= MAX_ANGLE))
-}
-
-/// Pose `l` of a block.
-#[inline(always)]
-fn pose<const N: usize>(q: &[Block<N>; N_JOINTS], l: usize) -> Joints {
-    std::array::from_fn(|k| q[k].0[l])
-}
 
 /// Copies the first `dst.len()` lanes of `v` into `dst`.
 #[inline(always)]
@@ -88,6 +58,70 @@ impl Out<'_> {
     }
 }
 
+/// Poses per chunk of the positions kernel: their sines and cosines (12 × 256 f64, 24 kB)
+/// stay in the L1 cache between its two passes.
+const CHUNK: usize = 256;
+
+/// Sines and cosines of the six model angles (rows, [`model_angles`] order) of a chunk
+/// of poses (columns).
+struct ChunkAngles {
+    s: [[f64; CHUNK]; 6],
+    c: [[f64; CHUNK]; 6],
+}
+
+impl ChunkAngles {
+    fn new() -> Self {
+        ChunkAngles {
+            s: [[0.0; CHUNK]; 6],
+            c: [[0.0; CHUNK]; 6],
+        }
+    }
+
+    /// The angles of the chunk's poses `at .. at + N` (padded with zero angles past `m`).
+    #[inline(always)]
+    fn block<const N: usize>(&self, at: usize, m: usize) -> Angles<Block<N>> {
+        let sc = |k: usize| (lanes::<N>(&self.s[k], at, m), lanes::<N>(&self.c[k], at, m));
+        Angles {
+            theta: [sc(0), sc(1), sc(2), sc(3)],
+            alpha: [sc(4), sc(5)],
+        }
+    }
+}
+
+/// Fills `sc` with the sines and cosines of poses `start .. start + m` (m ≤ [`CHUNK`]),
+/// one angle at a time (one simple loop each, the polynomials' constants in registers);
+/// false if an angle is out of the polynomial's range or not finite.
+#[inline(always)]
+fn chunk_angles(
+    p: &Params,
+    q: &[&[f64]; N_JOINTS],
+    start: usize,
+    m: usize,
+    sc: &mut ChunkAngles,
+) -> bool {
+    let off = angle_offsets(p);
+    let mut ok = true;
+    for k in 0..6 {
+        let src = &q[ANGLE_JOINTS[k]][start..start + m];
+        for ((v, s), c) in src.iter().zip(&mut sc.s[k][..m]).zip(&mut sc.c[k][..m]) {
+            let a = v + off[k];
+            // `<=` is false for NaN, so a NaN reading also takes the scalar path.
+            ok &= a.abs() <= MAX_ANGLE;
+            (*s, *c) = poly_sin_cos(a);
+        }
+    }
+    ok
+}
+
+/// Lanes `at .. at + N` of a row of a chunk, padded with zeros past `m`.
+#[inline(always)]
+fn lanes<const N: usize>(row: &[f64; CHUNK], at: usize, m: usize) -> Block<N> {
+    let mut b = [0.0; N];
+    let k = (m - at).min(N);
+    b[..k].copy_from_slice(&row[at..at + k]);
+    Block(b)
+}
+
 #[inline(always)]
 pub(super) fn positions_kernel(
     p: &Params,
@@ -98,14 +132,22 @@ pub(super) fn positions_kernel(
 ) {
     let n = q[0].len();
     let mut out = Out { x, y, z };
+    let mut sc = ChunkAngles::new();
     let mut start = 0;
     while start < n {
-        let (b, m) = load_block::<POSITION_LANES>(q, start);
-        if in_range(p, &b) {
-            out.block(&position_lanes(p, &b), start, m);
+        let m = (n - start).min(CHUNK);
+        if chunk_angles(p, q, start, m, &mut sc) {
+            let mut at = 0;
+            while at < m {
+                let g = sc.block::<POSITION_LANES>(at, m);
+                let k = (m - at).min(POSITION_LANES);
+                out.block(&position_of_angles(p, &g), start + at, k);
+                at += k;
+            }
         } else {
-            for l in 0..m {
-                out.pose(position_lanes::<f64>(p, &pose(&b, l)), start + l);
+            for i in start..start + m {
+                let q: Joints = std::array::from_fn(|k| q[k][i]);
+                out.pose(position_lanes::<f64>(p, &q), i);
             }
         }
         start += m;
@@ -156,39 +198,52 @@ pub(super) fn jacobians_kernel(
     z: &mut [f64],
     jac: &mut [f64],
 ) {
+    const L: usize = JACOBIAN_LANES;
     let n = q[0].len();
     let mut out = Out { x, y, z };
+    let mut sc = ChunkAngles::new();
     let mut start = 0;
     while start < n {
-        let (b, m) = load_block::<JACOBIAN_LANES>(q, start);
-        if !in_range(p, &b) {
-            for l in 0..m {
-                let i = start + l;
+        let m = (n - start).min(CHUNK);
+        if !chunk_angles(p, q, start, m, &mut sc) {
+            for i in start..start + m {
                 let mut sink = OnePose {
                     jac: &mut *jac,
                     i,
                     n,
                 };
-                out.pose(position_and_columns::<f64>(p, &pose(&b, l), &mut sink), i);
+                let q: Joints = std::array::from_fn(|k| q[k][i]);
+                out.pose(position_and_columns::<f64>(p, &q, &mut sink), i);
             }
-        } else if m == JACOBIAN_LANES {
-            let mut sink = Stacked {
-                jac: &mut *jac,
-                start,
-                n,
-            };
-            out.block(&position_and_columns(p, &b, &mut sink), start, m);
-        } else {
-            // The last, partial block.
-            let mut cols = [V3::zero(); N_PARAMS];
-            let v = position_and_columns(p, &b, &mut cols);
-            for (c, col) in cols.iter().enumerate() {
-                for (k, v) in [&col.x, &col.y, &col.z].into_iter().enumerate() {
-                    let i = jacobian_index(c, k, start, n);
-                    put(&mut jac[i..i + m], v);
+            start += m;
+            continue;
+        }
+        let mut at = 0;
+        while at < m {
+            let g = sc.block::<L>(at, m);
+            let k = (m - at).min(L);
+            let first = start + at;
+            let v = if k == L {
+                let mut sink = Stacked {
+                    jac: &mut *jac,
+                    start: first,
+                    n,
+                };
+                columns_of_angles(p, &g, &mut sink)
+            } else {
+                // The last, partial block.
+                let mut cols = [V3::zero(); N_PARAMS];
+                let v = columns_of_angles(p, &g, &mut cols);
+                for (c, col) in cols.iter().enumerate() {
+                    for (j, v) in [&col.x, &col.y, &col.z].into_iter().enumerate() {
+                        let i = jacobian_index(c, j, first, n);
+                        put(&mut jac[i..i + k], v);
+                    }
                 }
-            }
-            out.block(&v, start, m);
+                v
+            };
+            out.block(&v, first, k);
+            at += k;
         }
         start += m;
     }
