@@ -8,12 +8,17 @@
 //! damaged file and reports the damage.
 //!
 //! Layers: `file` (the API: open, scan, reports), `walk` (the record walk: chunks,
-//! decompression, the log-time merge), `topic` (typed topics), `points` (pairing).
+//! decompression, the log-time merge), `topic` (typed topics), `points` (pairing);
+//! writing: `writer` (the API, split files, rosbag2 directories), `mcap_out` (chunks,
+//! message indexes, summary), `mcap_records` (the records as bytes).
 //!
 //! No DDS here: the messages are the serde structs of [`crate::ros::msgs`].
 
 mod file;
+mod mcap_out;
+mod mcap_records;
 mod points;
+mod qos;
 mod rosbag2;
 mod schema;
 mod topic;
@@ -24,10 +29,11 @@ pub use file::{
     inside_mcap_guard, BagMessage, BagReader, ChannelInfo, Damage, ScanReport, TopicStats,
 };
 pub use points::{pair_bag, BagPairing, PairingTopics, REPLAY_HISTORY_S};
+pub use qos::Qos;
 pub use rosbag2::{directory_files, METADATA_FILE};
 pub use schema::{root_fields, type_hash};
 pub use topic::{check_channel, TopicCheck};
-pub use writer::{BagWriteOptions, BagWriter, Qos, TopicId};
+pub use writer::{BagWriteOptions, BagWriter, TopicId};
 
 /// The MCAP header profile of rosbag2.
 pub const PROFILE: &str = "ros2";

@@ -3,8 +3,8 @@
 //! files (`name_0.mcap`, `name_1.mcap`, ...) listed in `relative_file_paths`, read in that
 //! order as one session; and the `metadata.yaml` of a directory being written.
 
+use super::qos::Qos;
 use super::schema::type_hash;
-use super::writer::Qos;
 use super::MESSAGE_ENCODING;
 use crate::error::{Error, Result};
 use serde::Deserialize;

@@ -2,6 +2,8 @@
 //! renamed over it only once complete), or rosbag2 directories as `ros2 bag record -s mcap`
 //! makes them (see [`BagWriter::create_dir`]).
 
+use super::mcap_out::McapOut;
+use super::qos::Qos;
 use super::rosbag2::{metadata_yaml, FileEntry, TopicEntry};
 use super::schema::type_hash;
 use super::{MESSAGE_ENCODING, PROFILE, SCHEMA_ENCODING};
@@ -9,53 +11,7 @@ use crate::error::{Error, Result};
 use crate::ros::msgs::{encode_cdr_into, RosMessage};
 use std::collections::{BTreeMap, HashMap};
 use std::fs::File;
-use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
-
-/// A publisher's QoS as rosbag2 records it in `offered_qos_profiles` (integer enums).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Qos {
-    /// 1 keep last, 2 keep all, 3 unknown.
-    pub history: u8,
-    /// History depth (0 with history unknown).
-    pub depth: u32,
-    /// 1 reliable, 2 best effort.
-    pub reliability: u8,
-    /// 1 transient local, 2 volatile.
-    pub durability: u8,
-}
-
-impl Qos {
-    /// Reliable, volatile, keep last `depth` (the ROS 2 default profile).
-    pub fn reliable(depth: u32) -> Qos {
-        Qos {
-            history: 1,
-            depth,
-            reliability: 1,
-            durability: 2,
-        }
-    }
-    /// Best effort, volatile, keep last `depth` (the sensor-data profile).
-    pub fn best_effort(depth: u32) -> Qos {
-        Qos {
-            history: 1,
-            depth,
-            reliability: 2,
-            durability: 2,
-        }
-    }
-    /// The `offered_qos_profiles` YAML: a list with this one profile, infinite deadline,
-    /// lifespan and lease, automatic liveliness.
-    pub fn offered_profiles_yaml(&self) -> String {
-        const INF: &str = "\n    sec: 9223372036\n    nsec: 854775807";
-        format!(
-            "- history: {}\n  depth: {}\n  reliability: {}\n  durability: {}\n  deadline:{INF}\n  \
-             lifespan:{INF}\n  liveliness: 1\n  liveliness_lease_duration:{INF}\n  \
-             avoid_ros_namespace_conventions: false\n",
-            self.history, self.depth, self.reliability, self.durability
-        )
-    }
-}
 
 /// How a bag is written.
 #[derive(Debug, Clone)]
@@ -108,7 +64,7 @@ struct DirState {
 pub struct BagWriter {
     path: PathBuf,
     tmp: PathBuf,
-    inner: Option<mcap::Writer<BufWriter<File>>>,
+    inner: Option<McapOut>,
     topics: Vec<Topic>,
     /// Topic names, parallel to `topics`.
     names: Vec<String>,
@@ -121,37 +77,26 @@ pub struct BagWriter {
 /// Messages between two looks at the size of a split file.
 const SPLIT_CHECK: u64 = 1024;
 
-fn open_mcap(
-    path: &Path,
-    tmp: &Path,
-    opts: &BagWriteOptions,
-) -> Result<mcap::Writer<BufWriter<File>>> {
+fn open_mcap(path: &Path, tmp: &Path, opts: &BagWriteOptions) -> Result<McapOut> {
     let file = File::create(tmp).map_err(|e| Error::io(tmp, e))?;
-    let w = mcap::WriteOptions::new()
-        .profile(PROFILE)
-        .library(concat!("armcmm ", env!("CARGO_PKG_VERSION")))
-        .compression(opts.compression)
-        .compression_level(opts.compression_level)
-        // One thread: deterministic output, and the caller decides about parallelism.
-        .compression_threads(0)
-        .chunk_size(Some(opts.chunk_size))
-        .create(BufWriter::with_capacity(1 << 20, file));
-    w.map_err(|e| {
+    McapOut::new(
+        file,
+        PROFILE,
+        concat!("armcmm ", env!("CARGO_PKG_VERSION")),
+        opts.compression,
+        opts.compression_level,
+        opts.chunk_size,
+    )
+    .map_err(|e| {
         let _ = std::fs::remove_file(tmp);
         bag_err(path, format!("cannot start MCAP: {e}"))
     })
 }
 
 /// Completes an MCAP file (summary, indexes, footer), syncs it and renames it into place.
-fn finish_mcap(mut w: mcap::Writer<BufWriter<File>>, path: &Path, tmp: &Path) -> Result<()> {
+fn finish_mcap(w: McapOut, path: &Path, tmp: &Path) -> Result<()> {
     let result = (|| -> Result<()> {
-        w.finish()
-            .map_err(|e| bag_err(path, format!("cannot finish MCAP: {e}")))?;
-        let mut file = w
-            .into_inner()
-            .into_inner()
-            .map_err(|e| Error::io(tmp, e.into_error()))?;
-        file.flush().map_err(|e| Error::io(tmp, e))?;
+        let file = w.finish().map_err(|e| Error::io(tmp, e))?;
         file.sync_all().map_err(|e| Error::io(tmp, e))?;
         drop(file);
         std::fs::rename(tmp, path).map_err(|e| Error::io(path, e))?;
@@ -199,9 +144,9 @@ impl BagWriter {
     /// type description hashes). Built in a temporary directory beside `dir` and renamed
     /// into place by [`BagWriter::finish`]; `dir` must not exist yet.
     ///
-    /// The size (bytes) is that of the file on disk, looked at every 1,024
-    /// messages: a file can exceed `max_file_bytes` by what is still buffered (the open
-    /// chunk and up to 1 MiB of write buffer).
+    /// The size (bytes) is what has been written of the file (its closed chunks), looked at
+    /// every 1,024 messages: a file can exceed `max_file_bytes` by about one chunk and the
+    /// messages up to the next look.
     pub fn create_dir(
         dir: impl AsRef<Path>,
         opts: &BagWriteOptions,
@@ -287,7 +232,7 @@ impl BagWriter {
         let topic = self.names[k].clone();
         let channel_id = self
             .writer()?
-            .add_channel(schema_id, &topic, MESSAGE_ENCODING, &meta)
+            .add_channel(schema_id, &topic, MESSAGE_ENCODING, meta)
             .map_err(|e| bag_err(&path, format!("cannot add topic {topic}: {e}")))?;
         self.topics[k].channel_id = channel_id;
         Ok(())
@@ -306,7 +251,7 @@ impl BagWriter {
         if cur == 0 || cur % SPLIT_CHECK != 0 {
             return Ok(());
         }
-        let size = std::fs::metadata(&self.tmp).map_or(0, |m| m.len());
+        let size = self.inner.as_ref().map_or(0, McapOut::written);
         if size < max {
             return Ok(());
         }
@@ -335,7 +280,7 @@ impl BagWriter {
         Ok(())
     }
 
-    fn writer(&mut self) -> Result<&mut mcap::Writer<BufWriter<File>>> {
+    fn writer(&mut self) -> Result<&mut McapOut> {
         let path = self.path.clone();
         self.inner
             .as_mut()
@@ -423,20 +368,16 @@ impl BagWriter {
             .topics
             .get_mut(topic.0)
             .ok_or_else(|| Error::Invalid("unknown topic id".into()))?;
-        let header = mcap::records::MessageHeader {
-            channel_id: t.channel_id,
-            sequence: t.sequence,
-            log_time,
-            publish_time,
-        };
+        let sequence = t.sequence;
         t.sequence = t.sequence.wrapping_add(1);
         t.messages += 1;
-        let path = &self.path;
+        let channel_id = t.channel_id;
+        let (path, tmp) = (&self.path, &self.tmp);
         self.inner
             .as_mut()
             .ok_or_else(|| bag_err(path, "writer already finished".into()))?
-            .write_to_known_channel(&header, payload)
-            .map_err(|e| bag_err(path, format!("cannot write message: {e}")))?;
+            .message(channel_id, sequence, log_time, publish_time, payload)
+            .map_err(|e| Error::io(tmp, e))?;
         self.messages += 1;
         if let Some(f) = self.dir.as_mut().and_then(|d| d.files.last_mut()) {
             f.first_ns = f.first_ns.min(log_time);
