@@ -9,3 +9,4 @@ mod errors;
 mod interop;
 mod reader;
 mod sessions;
+mod writer;
