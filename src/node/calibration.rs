@@ -26,14 +26,16 @@ pub fn spawn(
         .map(|_| ())
 }
 
-/// Lowers this thread's scheduling priority by 10 nice levels below the node's (at most
-/// 19) so the message path wins the CPU while a calibration runs, also when the node
-/// itself runs under `nice` (Linux applies `setpriority` to the calling thread only).
+/// Puts this thread under Linux's SCHED_IDLE policy, so the message path wins the CPU
+/// while a calibration runs: the calibration gets the cores when the node and everything
+/// else of normal priority leave them idle, and waits when they are busy. If the policy
+/// is refused, the thread's nice value is at least raised by 10 (at most 19), also when
+/// the node itself runs under `nice` (Linux applies both to the calling thread only).
 fn lower_priority() {
     #[cfg(target_os = "linux")]
     {
-        // SAFETY: plain syscalls on the calling thread's id and this thread's errno; no
-        // memory is shared.
+        // SAFETY: plain syscalls on the calling thread (its id, its errno) and a pointer
+        // to a local `sched_param` that outlives the call; no memory is shared.
         let rc = unsafe {
             let tid = libc::gettid() as libc::id_t;
             *libc::__errno_location() = 0;
@@ -43,10 +45,14 @@ fn lower_priority() {
             } else {
                 now
             };
-            libc::setpriority(libc::PRIO_PROCESS, tid, (now + 10).min(19))
+            let niced = libc::setpriority(libc::PRIO_PROCESS, tid, (now + 10).min(19));
+            let param = libc::sched_param { sched_priority: 0 };
+            (niced, libc::sched_setscheduler(0, libc::SCHED_IDLE, &param))
         };
-        if rc != 0 {
-            log::debug!("cannot lower the calibration thread's priority");
+        match rc {
+            (_, 0) => {}
+            (0, _) => log::debug!("calibration thread: SCHED_IDLE refused, nice raised by 10"),
+            _ => log::debug!("cannot lower the calibration thread's priority"),
         }
     }
 }
