@@ -7,8 +7,7 @@ use crate::support::node as node_support;
 use armcmm::{model, CalibrationFile};
 use node_support::*;
 use rand::{Rng, SeedableRng};
-use std::process::Stdio;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 #[test]
 fn demo_feeds_the_node_and_calibration_recovers_the_demo_arm() {
@@ -40,31 +39,14 @@ fn demo_feeds_the_node_and_calibration_recovers_the_demo_arm() {
     std::thread::sleep(Duration::from_millis(500));
     // Two runs, one after the other: the second's stamps follow the first's on the clock.
     for seed in ["8", "9"] {
-        let mut demo = common::armcmm()
-            .args(["demo", "--nominal"])
-            .arg(common::nominal_path())
-            .args([
-                "--poses", "25", "--rate", "200", "--speed", "20", "--seed", seed, "--truth",
-            ])
-            .arg(&truth_path)
-            .env("ROS_DOMAIN_ID", domain.to_string())
-            .stdout(Stdio::null())
-            .stderr(std::fs::File::create(dir.join("demo.log")).unwrap())
-            .spawn()
-            .unwrap();
-        let t0 = Instant::now();
-        let status = loop {
-            if let Some(s) = demo.try_wait().unwrap() {
-                break s;
-            }
-            assert!(
-                t0.elapsed() < Duration::from_secs(60),
-                "demo did not finish"
-            );
-            std::thread::sleep(Duration::from_millis(50));
-        };
-        let log = std::fs::read_to_string(dir.join("demo.log")).unwrap();
-        assert!(status.success(), "{log}");
+        let log = run_demo(&dir, domain, Duration::from_secs(60), |c| {
+            c.arg("--nominal")
+                .arg(common::nominal_path())
+                .args([
+                    "--poses", "25", "--rate", "200", "--speed", "20", "--seed", seed, "--truth",
+                ])
+                .arg(&truth_path)
+        });
         assert!(log.contains("reference reading 1 ("), "{log}");
         assert!(
             !log.contains("Some("),
@@ -147,37 +129,20 @@ fn demo_places_the_tracker_where_asked_and_its_readings_are_in_the_tracker_frame
         ],
     );
     std::thread::sleep(Duration::from_millis(500));
-    let mut demo = common::armcmm()
-        .args(["demo", "--nominal"])
-        .arg(common::nominal_path())
-        .args([
-            "--poses", "20", "--rate", "200", "--speed", "20", "--seed", "4",
-        ])
-        .args([
-            "--tracker-pose=-2,0.4,-0.3,0.05,-0.03,0.5236",
-            "--tracker-frame",
-            "laser",
-        ])
-        .arg("--truth")
-        .arg(&truth_path)
-        .env("ROS_DOMAIN_ID", domain.to_string())
-        .stdout(Stdio::null())
-        .stderr(std::fs::File::create(dir.join("demo.log")).unwrap())
-        .spawn()
-        .unwrap();
-    let t0 = Instant::now();
-    let status = loop {
-        if let Some(s) = demo.try_wait().unwrap() {
-            break s;
-        }
-        assert!(
-            t0.elapsed() < Duration::from_secs(60),
-            "demo did not finish"
-        );
-        std::thread::sleep(Duration::from_millis(50));
-    };
-    let demo_log = std::fs::read_to_string(dir.join("demo.log")).unwrap();
-    assert!(status.success(), "{demo_log}");
+    run_demo(&dir, domain, Duration::from_secs(60), |c| {
+        c.arg("--nominal")
+            .arg(common::nominal_path())
+            .args([
+                "--poses", "20", "--rate", "200", "--speed", "20", "--seed", "4",
+            ])
+            .args([
+                "--tracker-pose=-2,0.4,-0.3,0.05,-0.03,0.5236",
+                "--tracker-frame",
+                "laser",
+            ])
+            .arg("--truth")
+            .arg(&truth_path)
+    });
     std::thread::sleep(Duration::from_millis(300));
     let (_, ok, log) = node.interrupt();
     assert!(ok, "{log}");

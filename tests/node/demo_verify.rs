@@ -8,7 +8,7 @@ use crate::support::node as node_support;
 use node_support::*;
 use std::io::BufRead;
 use std::process::Stdio;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 #[test]
 fn the_demo_publishes_a_verification_session_a_recorder_bags_for_verify() {
@@ -34,39 +34,22 @@ fn the_demo_publishes_a_verification_session_a_recorder_bags_for_verify() {
     out.read_line(&mut first).expect("recorder output");
     assert_eq!(first.trim(), "ready", "the recorder did not start");
     let truth = dir.join("truth.yaml");
-    let mut demo = common::armcmm()
-        .args(["demo", "--verification", "--nominal"])
-        .arg(common::nominal_path())
-        .args([
-            "--seed",
-            "7",
-            "--geometry-seed",
-            "1",
-            "--speed",
-            "40",
-            "--start-delay",
-            "3",
-            "--truth",
-        ])
-        .arg(&truth)
-        .env("ROS_DOMAIN_ID", domain.to_string())
-        .stdout(Stdio::null())
-        .stderr(std::fs::File::create(dir.join("demo.log")).unwrap())
-        .spawn()
-        .unwrap();
-    let t0 = Instant::now();
-    let status = loop {
-        if let Some(s) = demo.try_wait().unwrap() {
-            break s;
-        }
-        assert!(
-            t0.elapsed() < Duration::from_secs(60),
-            "demo did not finish"
-        );
-        std::thread::sleep(Duration::from_millis(50));
-    };
-    let log = std::fs::read_to_string(dir.join("demo.log")).unwrap();
-    assert!(status.success(), "{log}");
+    let log = run_demo(&dir, domain, Duration::from_secs(60), |c| {
+        c.args(["--verification", "--nominal"])
+            .arg(common::nominal_path())
+            .args([
+                "--seed",
+                "7",
+                "--geometry-seed",
+                "1",
+                "--speed",
+                "40",
+                "--start-delay",
+                "3",
+                "--truth",
+            ])
+            .arg(&truth)
+    });
     assert!(log.contains("touch 81 (sphere/A5)"), "{log}");
     let mut rest = String::new();
     std::io::Read::read_to_string(&mut out, &mut rest).expect("recorder output");

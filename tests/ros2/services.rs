@@ -12,46 +12,24 @@ use armcmm::{model, CalibrationFile, JOINT_NAMES};
 use rand::{Rng, SeedableRng};
 use serde_json::json;
 use std::io::Write;
-use std::process::Stdio;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// Runs `armcmm demo` on `domain` to its end, writing its true geometry to `truth`.
 fn run_demo(dir: &std::path::Path, domain: u16, poses: usize, truth: &std::path::Path) {
-    let log = dir.join("demo.log");
-    let mut demo = common::armcmm()
-        .args(["demo", "--nominal"])
-        .arg(common::nominal_path())
-        .args([
-            "--poses",
-            &poses.to_string(),
-            "--rate",
-            "200",
-            "--speed",
-            "20",
-        ])
-        .args(["--seed", "8", "--truth"])
-        .arg(truth)
-        .env("ROS_DOMAIN_ID", domain.to_string())
-        .stdout(Stdio::null())
-        .stderr(std::fs::File::create(&log).unwrap())
-        .spawn()
-        .unwrap();
-    let t0 = Instant::now();
-    let status = loop {
-        if let Some(s) = demo.try_wait().unwrap() {
-            break s;
-        }
-        if t0.elapsed() > Duration::from_secs(120) {
-            let _ = demo.kill();
-            panic!("demo did not finish in 120 s");
-        }
-        std::thread::sleep(Duration::from_millis(50));
-    };
-    assert!(
-        status.success(),
-        "{}",
-        std::fs::read_to_string(&log).unwrap()
-    );
+    crate::support::node::run_demo(dir, domain, Duration::from_secs(120), |c| {
+        c.arg("--nominal")
+            .arg(common::nominal_path())
+            .args([
+                "--poses",
+                &poses.to_string(),
+                "--rate",
+                "200",
+                "--speed",
+                "20",
+            ])
+            .args(["--seed", "8", "--truth"])
+            .arg(truth)
+    });
 }
 
 #[test]

@@ -17,6 +17,40 @@ pub fn python() -> PathBuf {
     p
 }
 
+/// Runs `armcmm demo` with the arguments `args` adds, on `domain`, to its end, logging to
+/// `dir/demo.log`. Fails the test if the demo fails or runs longer than `limit` (it is
+/// killed then). Returns the log.
+pub fn run_demo(
+    dir: &Path,
+    domain: u16,
+    limit: Duration,
+    args: impl FnOnce(&mut Command) -> &mut Command,
+) -> String {
+    let log = dir.join("demo.log");
+    let mut cmd = common::armcmm();
+    cmd.arg("demo");
+    let mut demo = args(&mut cmd)
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .stdout(Stdio::null())
+        .stderr(std::fs::File::create(&log).expect("create demo log"))
+        .spawn()
+        .expect("spawn armcmm demo");
+    let t0 = Instant::now();
+    let status = loop {
+        if let Some(s) = demo.try_wait().expect("wait for the demo") {
+            break s;
+        }
+        if t0.elapsed() > limit {
+            let _ = demo.kill();
+            panic!("demo did not finish in {} s", limit.as_secs());
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    let text = std::fs::read_to_string(&log).expect("demo log");
+    assert!(status.success(), "{text}");
+    text
+}
+
 /// A running `armcmm node`.
 pub struct NodeProc {
     pub child: Child,
