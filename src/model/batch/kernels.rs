@@ -12,6 +12,7 @@ use crate::model::{
     Angles, Columns, ANGLE_JOINTS, V3,
 };
 use crate::params::{Joints, Params, N_JOINTS, N_PARAMS};
+use std::ops::Range;
 
 /// Poses per block of the positions chain (four AVX2 registers per value).
 const POSITION_LANES: usize = 16;
@@ -145,12 +146,41 @@ pub(super) fn positions_kernel(
                 at += k;
             }
         } else {
-            for i in start..start + m {
-                let q: Joints = std::array::from_fn(|k| q[k][i]);
-                out.pose(position_lanes::<f64>(p, &q), i);
-            }
+            positions_one_by_one(p, q, start..start + m, &mut out);
         }
         start += m;
+    }
+}
+
+/// The readings of pose `i`.
+#[inline(always)]
+fn pose_at(q: &[&[f64]; N_JOINTS], i: usize) -> Joints {
+    std::array::from_fn(|k| q[k][i])
+}
+
+/// Positions of poses `range` with the scalar model, pose by pose.
+fn positions_one_by_one(p: &Params, q: &[&[f64]; N_JOINTS], range: Range<usize>, out: &mut Out) {
+    for i in range {
+        out.pose(position_lanes::<f64>(p, &pose_at(q, i)), i);
+    }
+}
+
+/// Positions and Jacobians of poses `range` with the scalar model, pose by pose.
+fn jacobians_one_by_one(
+    p: &Params,
+    q: &[&[f64]; N_JOINTS],
+    range: Range<usize>,
+    out: &mut Out,
+    jac: &mut [f64],
+) {
+    let n = q[0].len();
+    for i in range {
+        let mut sink = OnePose {
+            jac: &mut *jac,
+            i,
+            n,
+        };
+        out.pose(position_and_columns::<f64>(p, &pose_at(q, i), &mut sink), i);
     }
 }
 
@@ -205,45 +235,37 @@ pub(super) fn jacobians_kernel(
     let mut start = 0;
     while start < n {
         let m = (n - start).min(CHUNK);
-        if !chunk_angles(p, q, start, m, &mut sc) {
-            for i in start..start + m {
-                let mut sink = OnePose {
-                    jac: &mut *jac,
-                    i,
-                    n,
-                };
-                let q: Joints = std::array::from_fn(|k| q[k][i]);
-                out.pose(position_and_columns::<f64>(p, &q, &mut sink), i);
-            }
-            start += m;
-            continue;
-        }
-        let mut at = 0;
-        while at < m {
-            let g = sc.block::<L>(at, m);
-            let k = (m - at).min(L);
-            let first = start + at;
-            let v = if k == L {
-                let mut sink = Stacked {
-                    jac: &mut *jac,
-                    start: first,
-                    n,
-                };
-                columns_of_angles(p, &g, &mut sink)
-            } else {
-                // The last, partial block.
-                let mut cols = [V3::zero(); N_PARAMS];
-                let v = columns_of_angles(p, &g, &mut cols);
-                for (c, col) in cols.iter().enumerate() {
-                    for (j, v) in [&col.x, &col.y, &col.z].into_iter().enumerate() {
-                        let i = jacobian_index(c, j, first, n);
-                        put(&mut jac[i..i + k], v);
+        if chunk_angles(p, q, start, m, &mut sc) {
+            let mut at = 0;
+            while at < m {
+                let g = sc.block::<L>(at, m);
+                let k = (m - at).min(L);
+                let first = start + at;
+                let v = if k == L {
+                    let mut sink = Stacked {
+                        jac: &mut *jac,
+                        start: first,
+                        n,
+                    };
+                    columns_of_angles(p, &g, &mut sink)
+                } else {
+                    // The last, partial block. (A sink taking the block's length at run
+                    // time would serve both, but made every full block 8 ns/pose slower.)
+                    let mut cols = [V3::zero(); N_PARAMS];
+                    let v = columns_of_angles(p, &g, &mut cols);
+                    for (c, col) in cols.iter().enumerate() {
+                        for (j, v) in [&col.x, &col.y, &col.z].into_iter().enumerate() {
+                            let i = jacobian_index(c, j, first, n);
+                            put(&mut jac[i..i + k], v);
+                        }
                     }
-                }
-                v
-            };
-            out.block(&v, first, k);
-            at += k;
+                    v
+                };
+                out.block(&v, first, k);
+                at += k;
+            }
+        } else {
+            jacobians_one_by_one(p, q, start..start + m, &mut out, jac);
         }
         start += m;
     }
@@ -273,13 +295,7 @@ pub(super) fn positions_scalar(
     y: &mut [f64],
     z: &mut [f64],
 ) {
-    let mut out = Out { x, y, z };
-    for i in 0..q[0].len() {
-        out.pose(
-            position_lanes::<f64>(p, &std::array::from_fn(|k| q[k][i])),
-            i,
-        );
-    }
+    positions_one_by_one(p, q, 0..q[0].len(), &mut Out { x, y, z });
 }
 
 /// [`jacobians_kernel`] pose by pose with the scalar model (no FMA).
@@ -292,17 +308,7 @@ pub(super) fn jacobians_scalar(
     z: &mut [f64],
     jac: &mut [f64],
 ) {
-    let n = q[0].len();
-    let mut out = Out { x, y, z };
-    for i in 0..n {
-        let mut sink = OnePose {
-            jac: &mut *jac,
-            i,
-            n,
-        };
-        let v = position_and_columns::<f64>(p, &std::array::from_fn(|k| q[k][i]), &mut sink);
-        out.pose(v, i);
-    }
+    jacobians_one_by_one(p, q, 0..q[0].len(), &mut Out { x, y, z }, jac);
 }
 
 /// [`sin_cos_kernel`] with the C library's `sin_cos` (no FMA).
