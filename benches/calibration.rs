@@ -19,16 +19,17 @@
 //! Run: `cargo bench --bench calibration` (needs `target/release/armcmm`, built by
 //! `cargo build --release`, and ARMCMM_PYTHON or `.ci/venv/bin/python` with numpy+scipy).
 
-use armcmm::calib::setup::kabsch;
 use armcmm::calib::{calibrate, calibrate_setup, Method, Options, Setup, Sigmas};
-use armcmm::observation::{BarPlacement, SeatTouch};
-use armcmm::params::JointLimits;
 use armcmm::sim::touch;
 use armcmm::{model, CalibrationFile, ControlPoint, Joints, Params};
 use nalgebra::{Rotation3, Vector3};
 use rand::{Rng, SeedableRng};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
+
+#[path = "../tests/support/calib.rs"]
+mod calib;
+use calib::{frame_free, write_bars, write_seats};
 
 const EPSILON: f64 = 2e-5;
 
@@ -284,48 +285,11 @@ fn main() {
     }
 }
 
-/// Elbow on one side, as the reference's pose sampler keeps it (rad).
-fn setup_limits() -> JointLimits {
-    JointLimits([
-        (-2.9, 2.9),
-        (-1.4, 1.4),
-        (-2.9, 2.9),
-        (0.15 * std::f64::consts::PI, 0.9 * std::f64::consts::PI),
-        (-2.9, 2.9),
-        (-2.0, 2.0),
-    ])
-}
-
 /// Normal noise (Box–Muller).
 fn gauss(rng: &mut rand::rngs::StdRng) -> f64 {
     let u1: f64 = 1.0 - rng.gen::<f64>();
     let u2: f64 = rng.gen();
     (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
-}
-
-fn write_seats(path: &Path, touches: &[SeatTouch]) {
-    let mut s = String::from("seat,theta0,theta1,alpha1,theta2,alpha2,theta3\n");
-    for t in touches {
-        s += &t.seat;
-        for v in &t.joints {
-            s += &format!(",{v:?}");
-        }
-        s.push('\n');
-    }
-    std::fs::write(path, s).expect("seats csv");
-}
-
-fn write_bars(path: &Path, bars: &[BarPlacement]) {
-    let mut s = armcmm::csv::LENGTHS_HEADER.join(",");
-    s.push('\n');
-    for b in bars {
-        s += &format!("{:?}", b.length);
-        for v in b.a.iter().chain(b.b.iter()) {
-            s += &format!(",{v:?}");
-        }
-        s.push('\n');
-    }
-    std::fs::write(path, s).expect("lengths csv");
 }
 
 /// Best and median (s) of `reps` runs of `f`.
@@ -338,20 +302,6 @@ fn best_median(reps: usize, mut f: impl FnMut()) -> (f64, f64) {
     }
     let best = times.iter().cloned().fold(f64::INFINITY, f64::min);
     (best, median(times))
-}
-
-/// RMS distance (m) between two arms' predictions at `poses` after the best rigid
-/// alignment.
-fn frame_free(a: &Params, b: &Params, poses: &[Joints]) -> f64 {
-    let pa: Vec<Vector3<f64>> = poses.iter().map(|q| model::position(a, q)).collect();
-    let pb: Vec<Vector3<f64>> = poses.iter().map(|q| model::position(b, q)).collect();
-    let (r, t) = kabsch(&pa, &pb).expect("kabsch");
-    let ss: f64 = pa
-        .iter()
-        .zip(&pb)
-        .map(|(p, q)| (r * p + t - q).norm_squared())
-        .sum();
-    (ss / pa.len() as f64).sqrt()
 }
 
 fn scipy_setup(py: &Path, nominal: &Path, args: &[&std::ffi::OsStr]) -> serde_json::Value {
@@ -398,7 +348,7 @@ fn setups_vs_scipy(nom: &CalibrationFile) {
     let dir = std::env::temp_dir().join(format!("armcmm-bench-setup-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("dir");
     let t = truth(nom, 91);
-    let limits = setup_limits();
+    let limits = calib::elbow_limits();
     let mut rng = rand::rngs::StdRng::seed_from_u64(91);
     let fresh: Vec<Joints> = (0..200)
         .map(|_| touch::random_pose(&limits, &mut rng))

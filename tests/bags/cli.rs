@@ -361,23 +361,8 @@ fn simulate_places_the_tracker_and_calibrate_register_recovers_its_pose() {
     let poses: Vec<armcmm::Joints> = (0..200)
         .map(|i| std::array::from_fn(|j| ((i * 6 + j) as f64 * 0.737).sin() * 1.3))
         .collect();
-    let frame_free = |p: &armcmm::Params| {
-        let a: Vec<_> = poses
-            .iter()
-            .map(|q| armcmm::model::position(p, q))
-            .collect();
-        let b: Vec<_> = poses
-            .iter()
-            .map(|q| armcmm::model::position(&truth.params, q))
-            .collect();
-        let (r, t) = armcmm::calib::setup::kabsch(&a, &b).unwrap();
-        let ss: f64 = a
-            .iter()
-            .zip(&b)
-            .map(|(p, q)| (r * p + t - q).norm_squared())
-            .sum();
-        (ss / a.len() as f64).sqrt()
-    };
+    let frame_free =
+        |p: &armcmm::Params| crate::support::calib::frame_free(p, &truth.params, &poses);
     let (ff, ff_nom) = (frame_free(&cal.params), frame_free(&nominal.params));
     assert!(
         ff < 30e-6 && ff < 0.05 * ff_nom,

@@ -4,9 +4,7 @@
 //! bags/README.md; a bag without touches is refused clearly.
 
 use crate::support::common;
-use armcmm::calib::setup::kabsch;
-use armcmm::{model, CalibrationFile};
-use nalgebra::Vector3;
+use armcmm::CalibrationFile;
 use rand::{Rng, SeedableRng};
 use std::path::PathBuf;
 
@@ -50,27 +48,19 @@ fn the_shipped_seat_and_bar_bags_calibrate_the_arm_without_a_tracker() {
     );
     // Frame-free: positions at unseen poses against the truth after the best rigid fit.
     let mut rng = rand::rngs::StdRng::seed_from_u64(5);
-    let (mut a, mut b) = (Vec::new(), Vec::new());
-    for _ in 0..500 {
-        let q: [f64; 6] = [
-            rng.gen_range(-2.9..2.9),
-            rng.gen_range(-1.4..1.4),
-            rng.gen_range(-2.9..2.9),
-            rng.gen_range(0.5..2.8),
-            rng.gen_range(-2.9..2.9),
-            rng.gen_range(-2.0..2.0),
-        ];
-        a.push(model::position(&cal.params, &q));
-        b.push(model::position(&truth.params, &q));
-    }
-    let (r, t) = kabsch(&a, &b).unwrap();
-    let rms = (a
-        .iter()
-        .zip(&b)
-        .map(|(p, q): (&Vector3<f64>, &Vector3<f64>)| (r * p + t - q).norm_squared())
-        .sum::<f64>()
-        / a.len() as f64)
-        .sqrt();
+    let poses: Vec<[f64; 6]> = (0..500)
+        .map(|_| {
+            [
+                rng.gen_range(-2.9..2.9),
+                rng.gen_range(-1.4..1.4),
+                rng.gen_range(-2.9..2.9),
+                rng.gen_range(0.5..2.8),
+                rng.gen_range(-2.9..2.9),
+                rng.gen_range(-2.0..2.0),
+            ]
+        })
+        .collect();
+    let rms = crate::support::calib::frame_free(&cal.params, &truth.params, &poses);
     eprintln!("seats + bars from bags: frame-free {rms:.3e} m");
     assert!(rms < 5e-6, "frame-free error {rms} m");
     // Both bags are in the file's provenance, with their hashes.

@@ -8,7 +8,6 @@
 use crate::support::calib as calib_support;
 use crate::support::common;
 
-use armcmm::calib::setup::kabsch;
 use armcmm::calib::{calibrate, calibrate_setup, Options, Setup};
 use armcmm::observation::{BarPlacement, SeatTouch};
 use armcmm::params::JointLimits;
@@ -17,7 +16,6 @@ use armcmm::{model, CalibrationFile, ControlPoint, Joints, Params};
 use calib_support::{truth, write_points};
 use nalgebra::{Rotation3, Vector3};
 use rand::{Rng, SeedableRng};
-use std::path::Path;
 
 fn python() -> String {
     std::env::var("ARMCMM_PYTHON").expect(
@@ -58,44 +56,7 @@ fn noisy_points(t: &Params, poses: &[Joints], sd: f64, seed: u64) -> Vec<Control
         .collect()
 }
 
-/// RMS distance (m) of `params`' predictions at `poses` from `truth`'s after the best
-/// rigid alignment.
-fn frame_free(params: &Params, truth: &Params, poses: &[Joints]) -> f64 {
-    let a: Vec<Vector3<f64>> = poses.iter().map(|q| model::position(params, q)).collect();
-    let b: Vec<Vector3<f64>> = poses.iter().map(|q| model::position(truth, q)).collect();
-    let (r, t) = kabsch(&a, &b).expect("kabsch");
-    let ss: f64 = a
-        .iter()
-        .zip(&b)
-        .map(|(p, q)| (r * p + t - q).norm_squared())
-        .sum();
-    (ss / a.len() as f64).sqrt()
-}
-
-fn write_seats(path: &Path, touches: &[SeatTouch]) {
-    let mut s = String::from("seat,theta0,theta1,alpha1,theta2,alpha2,theta3\n");
-    for t in touches {
-        let j = &t.joints;
-        s += &format!(
-            "{},{:?},{:?},{:?},{:?},{:?},{:?}\n",
-            t.seat, j[0], j[1], j[2], j[3], j[4], j[5]
-        );
-    }
-    std::fs::write(path, s).unwrap();
-}
-
-fn write_bars(path: &Path, bars: &[BarPlacement]) {
-    let mut s = String::from(armcmm::csv::LENGTHS_HEADER.join(","));
-    s.push('\n');
-    for b in bars {
-        s += &format!("{:?}", b.length);
-        for v in b.a.iter().chain(b.b.iter()) {
-            s += &format!(",{v:?}");
-        }
-        s.push('\n');
-    }
-    std::fs::write(path, s).unwrap();
-}
+use crate::support::calib::{frame_free, write_bars, write_seats};
 
 fn reference(args: &[&std::ffi::OsStr]) -> serde_json::Value {
     let py = std::process::Command::new(python())

@@ -1,5 +1,6 @@
-//! A simulated arm for the calibration tests: a true geometry near the nominal one,
-//! random poses, noise.
+//! A simulated arm for the calibration tests (and the calibration benchmark): a true
+//! geometry near the nominal one, random poses, noise, the files of a set-up, and the
+//! frame-free comparison of two arms.
 #![allow(dead_code)]
 
 use armcmm::{model, CalibrationFile, ControlPoint, Joints, Params};
@@ -60,4 +61,30 @@ pub fn elbow_limits() -> armcmm::params::JointLimits {
         (-2.9, 2.9),
         (-2.0, 2.0),
     ])
+}
+
+/// RMS distance (m) between two arms' predictions at `poses` after the best rigid
+/// alignment.
+pub fn frame_free(a: &Params, b: &Params, poses: &[Joints]) -> f64 {
+    let pa: Vec<_> = poses.iter().map(|q| model::position(a, q)).collect();
+    let pb: Vec<_> = poses.iter().map(|q| model::position(b, q)).collect();
+    let (r, t) = armcmm::calib::setup::kabsch(&pa, &pb).expect("kabsch");
+    let ss: f64 = pa
+        .iter()
+        .zip(&pb)
+        .map(|(p, q)| (r * p + t - q).norm_squared())
+        .sum();
+    (ss / pa.len() as f64).sqrt()
+}
+
+/// Writes cone-seat touches as the CSV `armcmm calibrate --seats` reads.
+pub fn write_seats(path: &std::path::Path, touches: &[armcmm::observation::SeatTouch]) {
+    let f = std::fs::File::create(path).expect("create seats csv");
+    armcmm::csv::write_seat_touches(f, touches).expect("write seats csv");
+}
+
+/// Writes ball-bar placements as the CSV `armcmm calibrate --lengths` reads.
+pub fn write_bars(path: &std::path::Path, bars: &[armcmm::observation::BarPlacement]) {
+    let f = std::fs::File::create(path).expect("create lengths csv");
+    armcmm::csv::write_bar_placements(f, bars).expect("write lengths csv");
 }

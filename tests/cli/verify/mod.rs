@@ -6,7 +6,7 @@
 use crate::support::calib as calib_support;
 use crate::support::common;
 
-use armcmm::observation::{BarPlacement, SeatTouch, SphereTouch};
+use armcmm::observation::SphereTouch;
 use armcmm::params::JointLimits;
 use armcmm::sim::touch;
 use armcmm::{CalibrationFile, Joints, Params};
@@ -38,23 +38,6 @@ fn joints_csv(j: &Joints) -> String {
         .map(|v| format!("{v:?}"))
         .collect::<Vec<_>>()
         .join(",")
-}
-
-fn write_seats(path: &Path, touches: &[SeatTouch]) {
-    let mut s = String::from("seat,theta0,theta1,alpha1,theta2,alpha2,theta3\n");
-    for t in touches {
-        s += &format!("{},{}\n", t.seat, joints_csv(&t.joints));
-    }
-    std::fs::write(path, s).expect("write seats");
-}
-
-fn write_bars(path: &Path, bars: &[BarPlacement]) {
-    let mut s = armcmm::csv::LENGTHS_HEADER.join(",");
-    s.push('\n');
-    for b in bars {
-        s += &format!("{:?},{},{}\n", b.length, joints_csv(&b.a), joints_csv(&b.b));
-    }
-    std::fs::write(path, s).expect("write lengths");
 }
 
 fn write_sphere(path: &Path, touches: &[SphereTouch]) {
@@ -105,8 +88,8 @@ fn session(dir: &Path, truth: &Params, seed: u64) -> Session {
         lengths: dir.join("lengths.csv"),
         sphere: dir.join("sphere.csv"),
     };
-    write_seats(&s.seats, &seats);
-    write_bars(&s.lengths, &bars);
+    calib_support::write_seats(&s.seats, &seats);
+    calib_support::write_bars(&s.lengths, &bars);
     write_sphere(&s.sphere, &sphere);
     s
 }
