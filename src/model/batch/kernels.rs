@@ -6,7 +6,6 @@
 //! range, or not finite, is computed pose by pose with the scalar model.
 
 use super::block::{poly_sin_cos, Block};
-use super::jacobian_index;
 use crate::model::{
     angle_offsets, columns_of_angles, position_and_columns, position_lanes, position_of_angles,
     Angles, Columns, ANGLE_JOINTS, V3,
@@ -63,8 +62,14 @@ impl Out<'_> {
 /// stay in the L1 cache between its two passes.
 const CHUNK: usize = 256;
 
+// Blocks tile a chunk exactly, so a block's lanes never run past its row.
+const _: () = assert!(CHUNK % POSITION_LANES == 0 && CHUNK % JACOBIAN_LANES == 0);
+
 /// Sines and cosines of the six model angles (rows, [`model_angles`] order) of a chunk
-/// of poses (columns).
+/// of poses (columns). Aligned to cache lines, so that a block's loads never straddle
+/// two: on the stack's 8-byte alignment the positions kernel ran at 14 or 18 ns/pose
+/// from one process to the next, depending on where the stack began.
+#[repr(align(64))]
 struct ChunkAngles {
     s: [[f64; CHUNK]; 6],
     c: [[f64; CHUNK]; 6],
@@ -78,10 +83,10 @@ impl ChunkAngles {
         }
     }
 
-    /// The angles of the chunk's poses `at .. at + N` (padded with zero angles past `m`).
+    /// The angles of the chunk's poses `at .. at + N`.
     #[inline(always)]
-    fn block<const N: usize>(&self, at: usize, m: usize) -> Angles<Block<N>> {
-        let sc = |k: usize| (lanes::<N>(&self.s[k], at, m), lanes::<N>(&self.c[k], at, m));
+    fn block<const N: usize>(&self, at: usize) -> Angles<Block<N>> {
+        let sc = |k: usize| (lanes::<N>(&self.s[k], at), lanes::<N>(&self.c[k], at));
         Angles {
             theta: [sc(0), sc(1), sc(2), sc(3)],
             alpha: [sc(4), sc(5)],
@@ -114,13 +119,15 @@ fn chunk_angles(
     ok
 }
 
-/// Lanes `at .. at + N` of a row of a chunk, padded with zeros past `m`.
+/// Lanes `at .. at + N` of a row of a chunk (`at` a multiple of `N`, which divides
+/// [`CHUNK`]), loaded straight from the row. Lanes past the chunk's last pose hold stale
+/// values (zeros, or an earlier chunk's), whose results the caller drops.
 #[inline(always)]
-fn lanes<const N: usize>(row: &[f64; CHUNK], at: usize, m: usize) -> Block<N> {
-    let mut b = [0.0; N];
-    let k = (m - at).min(N);
-    b[..k].copy_from_slice(&row[at..at + k]);
-    Block(b)
+fn lanes<const N: usize>(row: &[f64; CHUNK], at: usize) -> Block<N> {
+    match row[at..].first_chunk::<N>() {
+        Some(b) => Block(*b),
+        None => Block([0.0; N]),
+    }
 }
 
 #[inline(always)]
@@ -140,7 +147,7 @@ pub(super) fn positions_kernel(
         if chunk_angles(p, q, start, m, &mut sc) {
             let mut at = 0;
             while at < m {
-                let g = sc.block::<POSITION_LANES>(at, m);
+                let g = sc.block::<POSITION_LANES>(at);
                 let k = (m - at).min(POSITION_LANES);
                 out.block(&position_of_angles(p, &g), start + at, k);
                 at += k;
@@ -165,56 +172,62 @@ fn positions_one_by_one(p: &Params, q: &[&[f64]; N_JOINTS], range: Range<usize>,
     }
 }
 
+/// The rows of the stacked Jacobian (see [`jacobian_index`]) over `n` poses: row
+/// `3 · parameter + coordinate`, one entry per pose.
+type Rows<'a> = [&'a mut [f64]; 3 * N_PARAMS];
+
+/// `jac` (72 n entries) cut into its [`Rows`].
+fn stacked_rows(jac: &mut [f64], n: usize) -> Rows<'_> {
+    let mut rows = jac.chunks_mut(n.max(1));
+    std::array::from_fn(|_| rows.next().unwrap_or_default())
+}
+
 /// Positions and Jacobians of poses `range` with the scalar model, pose by pose.
 fn jacobians_one_by_one(
     p: &Params,
     q: &[&[f64]; N_JOINTS],
     range: Range<usize>,
     out: &mut Out,
-    jac: &mut [f64],
+    rows: &mut Rows,
 ) {
-    let n = q[0].len();
     for i in range {
-        let mut sink = OnePose {
-            jac: &mut *jac,
-            i,
-            n,
-        };
+        let mut sink = OnePose { rows, i };
         out.pose(position_and_columns::<f64>(p, &pose_at(q, i), &mut sink), i);
     }
 }
 
-/// Jacobian columns of a full block written straight into the stacked slice.
-struct Stacked<'a> {
-    jac: &'a mut [f64],
+/// Jacobian columns of a full block of poses from `start` written straight into the
+/// stacked Jacobian's rows. (Rows rather than one slice: a bounds check per row costs a
+/// third of the instructions of one on the whole slice at a computed index.)
+struct Stacked<'r, 'a> {
+    rows: &'r mut Rows<'a>,
     start: usize,
-    n: usize,
 }
 
-impl<const N: usize> Columns<Block<N>> for Stacked<'_> {
+impl<const N: usize> Columns<Block<N>> for Stacked<'_, '_> {
     #[inline(always)]
     fn set(&mut self, c: usize, v: V3<Block<N>>) {
         for (k, v) in [v.x, v.y, v.z].into_iter().enumerate() {
-            let at = jacobian_index(c, k, self.start, self.n);
-            if let Some(dst) = self.jac.get_mut(at..at + N) {
-                put(dst, &v);
+            if let Some(row) = self.rows.get_mut(3 * c + k) {
+                if let Some(dst) = row.get_mut(self.start..self.start + N) {
+                    put(dst, &v);
+                }
             }
         }
     }
 }
 
-/// Jacobian columns of one pose into the stacked slice.
-struct OnePose<'a> {
-    jac: &'a mut [f64],
+/// Jacobian columns of pose `i` into the stacked Jacobian's rows.
+struct OnePose<'r, 'a> {
+    rows: &'r mut Rows<'a>,
     i: usize,
-    n: usize,
 }
 
-impl Columns<f64> for OnePose<'_> {
+impl Columns<f64> for OnePose<'_, '_> {
     #[inline(always)]
     fn set(&mut self, c: usize, v: V3<f64>) {
         for (k, v) in [v.x, v.y, v.z].into_iter().enumerate() {
-            self.jac[jacobian_index(c, k, self.i, self.n)] = v;
+            self.rows[3 * c + k][self.i] = v;
         }
     }
 }
@@ -231,6 +244,7 @@ pub(super) fn jacobians_kernel(
     const L: usize = JACOBIAN_LANES;
     let n = q[0].len();
     let mut out = Out { x, y, z };
+    let mut rows = stacked_rows(jac, n);
     let mut sc = ChunkAngles::new();
     let mut start = 0;
     while start < n {
@@ -238,14 +252,13 @@ pub(super) fn jacobians_kernel(
         if chunk_angles(p, q, start, m, &mut sc) {
             let mut at = 0;
             while at < m {
-                let g = sc.block::<L>(at, m);
+                let g = sc.block::<L>(at);
                 let k = (m - at).min(L);
                 let first = start + at;
                 let v = if k == L {
                     let mut sink = Stacked {
-                        jac: &mut *jac,
+                        rows: &mut rows,
                         start: first,
-                        n,
                     };
                     columns_of_angles(p, &g, &mut sink)
                 } else {
@@ -255,8 +268,7 @@ pub(super) fn jacobians_kernel(
                     let v = columns_of_angles(p, &g, &mut cols);
                     for (c, col) in cols.iter().enumerate() {
                         for (j, v) in [&col.x, &col.y, &col.z].into_iter().enumerate() {
-                            let i = jacobian_index(c, j, first, n);
-                            put(&mut jac[i..i + k], v);
+                            put(&mut rows[3 * c + j][first..first + k], v);
                         }
                     }
                     v
@@ -265,7 +277,7 @@ pub(super) fn jacobians_kernel(
                 at += k;
             }
         } else {
-            jacobians_one_by_one(p, q, start..start + m, &mut out, jac);
+            jacobians_one_by_one(p, q, start..start + m, &mut out, &mut rows);
         }
         start += m;
     }
@@ -308,7 +320,8 @@ pub(super) fn jacobians_scalar(
     z: &mut [f64],
     jac: &mut [f64],
 ) {
-    jacobians_one_by_one(p, q, 0..q[0].len(), &mut Out { x, y, z }, jac);
+    let n = q[0].len();
+    jacobians_one_by_one(p, q, 0..n, &mut Out { x, y, z }, &mut stacked_rows(jac, n));
 }
 
 /// [`sin_cos_kernel`] with the C library's `sin_cos` (no FMA).
