@@ -171,7 +171,7 @@ impl Parser<'_> {
             let mut best: Option<(usize, u64)> = None;
             for (i, h) in self.held.iter().enumerate() {
                 let t = h.msgs[h.next].log;
-                if best.is_none_or(|(_, b)| t < b) {
+                if best.map_or(true, |(_, b)| t < b) {
                     best = Some((i, t));
                 }
             }

@@ -95,7 +95,7 @@ pub(super) fn read_indexed_chunk(
     if idx
         .offset
         .checked_add(idx.length)
-        .is_none_or(|e| e > file_len)
+        .map_or(true, |e| e > file_len)
         || idx.length < 9
     {
         return Err("the index points past the end of the file".into());
