@@ -4,14 +4,18 @@
 //! run, so load on a shared machine hits them alike: the floor (six `f64::sin_cos` calls
 //! per pose, summed), the batch's own vectorised `sin_cos` on the same six angles, batch
 //! positions, batch positions with the 3×24 Jacobian, and the Jacobian's store floor (the
-//! same 72 f64 per pose written with `fill`, no arithmetic). Each round times every kernel
+//! 55 of its 72 rows that change from pose to pose written with `fill`, no arithmetic).
+//! The Jacobian's buffer is reused from batch to batch, as the calibration engine reuses
+//! it: its 17 constant entries per pose ([`armcmm::model::CONSTANT_ENTRIES`]) are
+//! written on the first call only. Each round times every kernel
 //! over a short window (a few batches); the figure is the best window of 200 rounds (the
 //! one least disturbed by other processes), with the median beside it as the spread.
 //! Targets: positions ≤ 15 ns/pose, with the Jacobian ≤ 30 ns/pose.
 
 use armcmm::model::batch::{
-    positions, positions_and_jacobians, sin_cos_columns, JointColumns, Positions,
+    positions, positions_and_jacobians, sin_cos_columns, Jacobians, JointColumns, Positions,
 };
+use armcmm::model::CONSTANT_ENTRIES;
 use armcmm::{CalibrationFile, Joints};
 use rand::{Rng, SeedableRng};
 use std::hint::black_box;
@@ -47,8 +51,11 @@ fn main() {
     let flat: Vec<f64> = poses.iter().flatten().copied().collect();
     let (mut s, mut c) = (Vec::new(), Vec::new());
     let (mut out, mut out2) = (Positions::new(), Positions::new());
-    let mut jac = Vec::new();
+    let mut jac = Jacobians::new();
     let mut stores = vec![0.0; 72 * POSES];
+    let variable_rows: Vec<usize> = (0..72)
+        .filter(|r| CONSTANT_ENTRIES.iter().all(|(c, _)| c != r))
+        .collect();
     let mut fill_value = 0.0;
 
     let mut kernels: Vec<(&str, Box<dyn FnMut()>)> = vec![
@@ -73,10 +80,12 @@ fn main() {
             }),
         ),
         (
-            "store floor: 72 f64 per pose (fill)",
+            "store floor: 55 f64 per pose (fill)",
             Box::new(|| {
                 fill_value += 1.0;
-                stores.fill(black_box(fill_value));
+                for &r in &variable_rows {
+                    stores[r * POSES..(r + 1) * POSES].fill(black_box(fill_value));
+                }
                 black_box(&mut stores);
             }),
         ),
@@ -116,7 +125,8 @@ fn main() {
         if best[3] <= 30.0 { "met" } else { "NOT met" },
     );
     println!(
-        "  the Jacobian's 72 outputs per pose alone take {:.2} ns/pose to write; its arithmetic beyond the positions: {:.2} ns/pose if none of it overlapped the stores",
+        "  the Jacobian's {} outputs per pose that change alone take {:.2} ns/pose to write; its arithmetic beyond the positions: {:.2} ns/pose if none of it overlapped the stores",
+        variable_rows.len(),
         best[4],
         best[3] - best[2] - best[4],
     );

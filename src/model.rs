@@ -362,6 +362,31 @@ pub(crate) fn position_and_columns<T: Lanes>(
     columns_of_angles(p, &angles(p, q), cols)
 }
 
+/// The Jacobian entries that are the same for every pose, as `(3 · parameter +
+/// coordinate, value)`: the columns of d0, s0, alpha_offset0 and alpha_offset3 (zero),
+/// a0's (0, 0, 1), and the z of r0's and theta_offset0's (zero), as
+/// the model sets them (checked against [`position_and_jacobian`] in the tests).
+pub const CONSTANT_ENTRIES: [(usize, f64); 17] = {
+    let mut e = [(0, 0.0); 17];
+    let mut n = 0;
+    let mut c = 0;
+    while c < N_PARAMS {
+        let mut k = 0;
+        while k < 3 {
+            let v = if c == idx::A && k == 2 { 1.0 } else { 0.0 };
+            let whole =
+                c == idx::D || c == idx::S || c == idx::ALPHA || c == idx::ALPHA + 3 || c == idx::A;
+            if whole || (k == 2 && (c == idx::R || c == idx::THETA)) {
+                e[n] = (3 * c + k, v);
+                n += 1;
+            }
+            k += 1;
+        }
+        c += 1;
+    }
+    e
+};
+
 /// [`position_and_columns`] from the sines and cosines of the model angles.
 #[inline(always)]
 pub(crate) fn columns_of_angles<T: Lanes>(

@@ -10,7 +10,7 @@
 
 use super::problem::Subspace;
 use crate::error::{Error, Result};
-use crate::model::batch::{positions_and_jacobians, JointColumns, Positions};
+use crate::model::batch::{positions_and_jacobians, Jacobians, JointColumns, Positions};
 use crate::observation::ControlPoint;
 use crate::params::{Joints, Params, N_PARAMS, PARAM_NAMES};
 use nalgebra::DMatrix;
@@ -130,7 +130,7 @@ pub fn identifiability_of_poses(
         return Err(Error::Calibration("no control points".into()));
     }
     let rows = 3 * poses.len();
-    let (mut pos, mut stacked) = (Positions::new(), Vec::new());
+    let (mut pos, mut stacked) = (Positions::new(), Jacobians::new());
     positions_and_jacobians(
         params,
         &JointColumns::from_poses(poses),

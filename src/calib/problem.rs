@@ -1,7 +1,7 @@
 //! The least-squares problem every method shares: residuals of the control points, their
 //! normal equations, and the identifiable subspace the solvers move in.
 
-use crate::model::batch::{positions, positions_and_jacobians, JointColumns, Positions};
+use crate::model::batch::{positions, positions_and_jacobians, Jacobians, JointColumns, Positions};
 use crate::observation::ControlPoint;
 use crate::params::{Params, N_PARAMS};
 use nalgebra::{DMatrix, DMatrixView, DVector, SMatrix, SVector};
@@ -97,7 +97,7 @@ pub(crate) struct Workspace {
     pos: Positions,
     /// The stacked Jacobian as the batch model lays it out: column-major 3m×24, rows all
     /// x, then all y, then all z.
-    jac: Vec<f64>,
+    jac: Jacobians,
     jt: DMatrix<f64>,
     e: DVector<f64>,
     a: DMatrix<f64>,

@@ -3,8 +3,9 @@
 //!
 //! Inputs are the six encoder columns of a [`JointColumns`] (rad); outputs are the three
 //! coordinate columns of [`Positions`] (m) and, with the Jacobian, one column per
-//! (parameter, coordinate) pair in a flat slice (see [`jacobian_index`]). Nothing is
-//! allocated per pose: the caller keeps the columns and reuses them.
+//! (parameter, coordinate) pair in a [`Jacobians`] (a flat slice laid out as
+//! [`jacobian_index`] says). Nothing is allocated per pose: the caller keeps the columns
+//! and reuses them.
 //!
 //! The arithmetic is that of [`super::position`] and [`super::position_and_jacobian`]
 //! with two differences: `sin_cos` is a branchless polynomial (Cody–Waite reduction by
@@ -25,6 +26,7 @@
 mod block;
 mod kernels;
 
+use crate::model::CONSTANT_ENTRIES;
 use crate::params::{Joints, Params, N_JOINTS, N_PARAMS};
 #[cfg(not(target_arch = "x86_64"))]
 use kernels::{jacobians_kernel, positions_kernel, sin_cos_kernel};
@@ -191,19 +193,71 @@ pub fn positions(p: &Params, q: &JointColumns, out: &mut Positions) {
     dispatch!(positions_kernel(p, &q.slices(), x, y, z) else positions_scalar);
 }
 
+/// The stacked Jacobian of many poses: 72 n entries laid out as [`jacobian_index`]
+/// says, read-only outside this module (it dereferences to the slice).
+///
+/// It keeps the entries that are the same for every pose ([`CONSTANT_ENTRIES`]: the
+/// columns of parameters that do not enter the position, a0's (0, 0, 1), and the z of
+/// r0's and theta_offset0's columns): they are written once when the number of poses
+/// changes, not on every call, so a buffer reused from call to call costs 55 stores per
+/// pose instead of 72.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Jacobians {
+    entries: Vec<f64>,
+    /// Number of poses the entries, and their constants, are laid out for.
+    poses: usize,
+}
+
+impl Jacobians {
+    /// No poses.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Number of poses.
+    pub fn poses(&self) -> usize {
+        self.poses
+    }
+
+    /// `∂(coordinate)/∂(parameter)` of pose `pose` (m/m or m/rad).
+    pub fn get(&self, parameter: usize, coordinate: usize, pose: usize) -> f64 {
+        self.entries[jacobian_index(parameter, coordinate, pose, self.poses)]
+    }
+
+    /// The entries laid out for `n` poses, the constant ones set: the kernels set the rest.
+    fn prepare(&mut self, n: usize) -> &mut [f64] {
+        if n != self.poses || self.entries.len() != 3 * N_PARAMS * n {
+            self.entries.clear();
+            self.entries.resize(3 * N_PARAMS * n, 0.0);
+            for &(row, v) in &CONSTANT_ENTRIES {
+                self.entries[row * n..(row + 1) * n].fill(v);
+            }
+            self.poses = n;
+        }
+        &mut self.entries
+    }
+}
+
+impl std::ops::Deref for Jacobians {
+    type Target = [f64];
+    fn deref(&self) -> &[f64] {
+        &self.entries
+    }
+}
+
 /// Probe positions (m) and Jacobians (m/m, m/rad; paper column order) of every pose of
-/// `q`. `out` is resized; `jac` is resized to `72 n` and laid out as [`jacobian_index`]
+/// `q`. `out` is resized; `jac` is laid out for the poses of `q` as [`jacobian_index`]
 /// says. Columns of parameters that do not enter the position are exactly zero.
 pub fn positions_and_jacobians(
     p: &Params,
     q: &JointColumns,
     out: &mut Positions,
-    jac: &mut Vec<f64>,
+    jac: &mut Jacobians,
 ) {
     let n = q.len();
     out.resize(n);
-    // The kernel sets every entry: no need to clear old values.
-    jac.resize(3 * N_PARAMS * n, 0.0);
+    // The kernel sets every entry but the constant ones.
+    let jac = jac.prepare(n);
     let [x, y, z] = [&mut out.x, &mut out.y, &mut out.z];
     dispatch!(jacobians_kernel(p, &q.slices(), x, y, z, jac) else jacobians_scalar);
 }

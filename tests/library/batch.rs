@@ -5,7 +5,8 @@
 use crate::support::common;
 
 use armcmm::model::batch::{
-    jacobian_index, positions, positions_and_jacobians, sin_cos_columns, JointColumns, Positions,
+    jacobian_index, positions, positions_and_jacobians, sin_cos_columns, Jacobians, JointColumns,
+    Positions,
 };
 use armcmm::model::{position, position_and_jacobian};
 use armcmm::{CalibrationFile, Joints, Params, N_PARAMS};
@@ -88,7 +89,7 @@ fn positions_and_jacobians_match_the_scalar_model_for_every_batch_size() {
     let p = nominal();
     let mut out = Positions::new();
     let mut out_j = Positions::new();
-    let mut jac = Vec::new();
+    let mut jac = Jacobians::new();
     // Sizes around the block width, so full and partial blocks are both covered; the
     // buffers are reused from size to size, so stale values would show.
     for n in [1usize, 7, 8, 9, 16, 17, 1000, 3, 0] {
@@ -133,15 +134,47 @@ fn parameters_that_do_not_enter_have_exactly_zero_columns() {
     let n = 37;
     let cols = JointColumns::from_poses(&random_poses(n, 5));
     let mut out = Positions::new();
-    // Start from garbage: every entry must be overwritten.
-    let mut jac = vec![f64::NAN; 72 * n];
+    let mut jac = Jacobians::new();
     positions_and_jacobians(&p, &cols, &mut out, &mut jac);
+    assert_eq!(jac.poses(), n);
     assert!(jac.iter().all(|v| v.is_finite()));
     for c in [0usize, 8, 20, 23] {
         for k in 0..3 {
             for i in 0..n {
-                assert_eq!(jac[jacobian_index(c, k, i, n)], 0.0, "column {c}");
+                assert_eq!(jac.get(c, k, i).to_bits(), 0, "column {c}");
             }
+        }
+    }
+}
+
+#[test]
+fn a_reused_jacobian_is_the_same_as_a_fresh_one() {
+    // The constant entries are kept from call to call while the number of poses stays
+    // the same; every other entry is rewritten. Sizes cover full and partial blocks,
+    // chunks, and a chunk that goes scalar.
+    let p = nominal();
+    let (mut out, mut reused) = (Positions::new(), Jacobians::new());
+    for (n, seed) in [
+        (37usize, 1u64),
+        (37, 2),
+        (300, 3),
+        (300, 4),
+        (9, 5),
+        (0, 6),
+        (37, 7),
+    ] {
+        let mut poses = random_poses(n, seed);
+        if seed == 4 {
+            poses[10][1] = 3e6; // the first chunk of 256 poses goes pose by pose
+        }
+        let cols = JointColumns::from_poses(&poses);
+        positions_and_jacobians(&p, &cols, &mut out, &mut reused);
+        let mut fresh = Jacobians::new();
+        positions_and_jacobians(&p, &cols, &mut Positions::new(), &mut fresh);
+        assert_eq!(reused.poses(), n);
+        assert_eq!(reused.len(), 72 * n);
+        for (i, (a, b)) in reused.iter().zip(fresh.iter()).enumerate() {
+            assert_eq!(a.to_bits(), b.to_bits(), "n {n}, seed {seed}, entry {i}");
         }
     }
 }
@@ -155,7 +188,7 @@ fn angles_out_of_range_fall_back_to_the_scalar_model_exactly() {
     poses[3][2] = 2e6; // far beyond the polynomial's range
     poses[12][0] = f64::NAN;
     let cols = JointColumns::from_poses(&poses);
-    let (mut out, mut out_j, mut jac) = (Positions::new(), Positions::new(), Vec::new());
+    let (mut out, mut out_j, mut jac) = (Positions::new(), Positions::new(), Jacobians::new());
     positions(&p, &cols, &mut out);
     positions_and_jacobians(&p, &cols, &mut out_j, &mut jac);
     for i in 0..8 {

@@ -4,7 +4,9 @@
 use super::registration::{kabsch, left_jacobian, skew, Registration};
 use super::{Kind, Setup};
 use crate::error::{Error, Result};
-use crate::model::batch::{jacobian_index, positions_and_jacobians, JointColumns, Positions};
+use crate::model::batch::{
+    jacobian_index, positions_and_jacobians, Jacobians, JointColumns, Positions,
+};
 use crate::params::{Params, N_PARAMS, PARAM_NAMES};
 use nalgebra::{DMatrix, DVector, Matrix3, Rotation3, UnitQuaternion, Vector3};
 
@@ -220,7 +222,7 @@ impl<'a> Problem<'a> {
         let p = Self::params(x);
         let n_poses = self.poses.len();
         let mut pos = Positions::new();
-        let mut pj = Vec::new();
+        let mut pj = Jacobians::new();
         let want = jac.is_some();
         if want {
             positions_and_jacobians(&p, &self.poses, &mut pos, &mut pj);

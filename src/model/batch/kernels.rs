@@ -8,7 +8,7 @@
 use super::block::{poly_sin_cos, Block};
 use crate::model::{
     angle_offsets, columns_of_angles, position_and_columns, position_lanes, position_of_angles,
-    Angles, Columns, ANGLE_JOINTS, V3,
+    Angles, Columns, ANGLE_JOINTS, CONSTANT_ENTRIES, V3,
 };
 use crate::params::{Joints, Params, N_JOINTS, N_PARAMS};
 use std::ops::Range;
@@ -196,9 +196,22 @@ fn jacobians_one_by_one(
     }
 }
 
+/// Rows of the stacked Jacobian that are the same for every pose
+/// ([`CONSTANT_ENTRIES`]), set once by [`super::Jacobians`]: full blocks skip them.
+const CONSTANT_ROW: [bool; 3 * N_PARAMS] = {
+    let mut t = [false; 3 * N_PARAMS];
+    let mut i = 0;
+    while i < CONSTANT_ENTRIES.len() {
+        t[CONSTANT_ENTRIES[i].0] = true;
+        i += 1;
+    }
+    t
+};
+
 /// Jacobian columns of a full block of poses from `start` written straight into the
-/// stacked Jacobian's rows. (Rows rather than one slice: a bounds check per row costs a
-/// third of the instructions of one on the whole slice at a computed index.)
+/// stacked Jacobian's rows, but for the constant ones. (Rows rather than one slice: a
+/// bounds check per row costs a third of the instructions of one on the whole slice at
+/// a computed index.)
 struct Stacked<'r, 'a> {
     rows: &'r mut Rows<'a>,
     start: usize,
@@ -208,6 +221,9 @@ impl<const N: usize> Columns<Block<N>> for Stacked<'_, '_> {
     #[inline(always)]
     fn set(&mut self, c: usize, v: V3<Block<N>>) {
         for (k, v) in [v.x, v.y, v.z].into_iter().enumerate() {
+            if CONSTANT_ROW.get(3 * c + k) == Some(&true) {
+                continue;
+            }
             if let Some(row) = self.rows.get_mut(3 * c + k) {
                 if let Some(dst) = row.get_mut(self.start..self.start + N) {
                     put(dst, &v);
@@ -353,14 +369,19 @@ mod tests {
         let q: [&[f64]; N_JOINTS] = std::array::from_fn(|k| cols[k].as_slice());
         let run = |jacobians: bool, scalar: bool| {
             let (mut x, mut y, mut z) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
-            let mut jac = vec![f64::NAN; 72 * n];
+            // As `Jacobians` lays it out: the constant entries set, the others NaN.
+            let mut stacked = super::super::Jacobians::new();
+            let jac = stacked.prepare(n);
+            for (r, _) in CONSTANT_ROW.iter().enumerate().filter(|(_, c)| !**c) {
+                jac[r * n..(r + 1) * n].fill(f64::NAN);
+            }
             match (jacobians, scalar) {
                 (false, false) => positions_kernel(&p, &q, &mut x, &mut y, &mut z),
                 (false, true) => positions_scalar(&p, &q, &mut x, &mut y, &mut z),
-                (true, false) => jacobians_kernel(&p, &q, &mut x, &mut y, &mut z, &mut jac),
-                (true, true) => jacobians_scalar(&p, &q, &mut x, &mut y, &mut z, &mut jac),
+                (true, false) => jacobians_kernel(&p, &q, &mut x, &mut y, &mut z, jac),
+                (true, true) => jacobians_scalar(&p, &q, &mut x, &mut y, &mut z, jac),
             }
-            [x, y, z, jac].concat()
+            [&x[..], &y[..], &z[..], &jac[..]].concat()
         };
         for jacobians in [false, true] {
             // Positions, then (with the Jacobian) its 72 n entries.
