@@ -56,8 +56,11 @@ pub fn replay(
 /// Poses per batch of the model ([`crate::model::batch`]) and per hand-off to the writing
 /// thread.
 const BATCH: usize = 1024;
-/// Batches that may wait for the writing thread.
-const WRITE_QUEUE: usize = 4;
+/// Batches that may wait for the writing thread (about 2 MB). Four made the two-core
+/// pipeline stall: the writing thread, which has half the work, waited for batches in
+/// bursts while the reading and the main thread ran; with 16 to 64 a replay took
+/// 0.61-0.75 s instead of 0.80-1.02 s (2 M messages, alternated runs).
+const WRITE_QUEUE: usize = 32;
 
 /// Admitted joint readings waiting for the model: stamps, log times (ns) and joints.
 #[derive(Default)]
