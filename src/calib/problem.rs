@@ -90,14 +90,21 @@ pub(crate) fn residuals(p: &Params, points: &[ControlPoint]) -> Vec<[f64; 3]> {
     })
 }
 
-/// Reusable buffers for [`normal_equations`]: the stacked 3m×24 Jacobian and residuals.
+/// Points per block of [`normal_equations`]: a block's stacked Jacobian and its transpose
+/// (1.2 MB each) stay in the processor's caches however many points there are.
+const NORMAL_BLOCK: usize = 2048;
+
+/// Reusable buffers for [`normal_equations`]: the stacked Jacobian and residuals of one
+/// block of points.
 #[derive(Default)]
 pub(crate) struct Workspace {
     q: JointColumns,
     pos: Positions,
-    /// The stacked Jacobian as the batch model lays it out: column-major 3m×24, rows all
-    /// x, then all y, then all z.
+    /// The stacked Jacobian of a full block as the batch model lays it out: column-major
+    /// 3m×24, rows all x, then all y, then all z; `tail` for the last, shorter block (each
+    /// keeps its constant entries from call to call).
     jac: Jacobians,
+    tail: Jacobians,
     jt: DMatrix<f64>,
     e: DVector<f64>,
     a: DMatrix<f64>,
@@ -105,9 +112,10 @@ pub(crate) struct Workspace {
 }
 
 /// The normal equations `A = JᵀJ`, `g = Jᵀe` (e = P_A − P, stacked over `points` in the
-/// batch model's row order); returns Σ|e|² (m²). The stacked Jacobian goes through one
-/// matrix product (SIMD dgemm), several times faster than accumulating 3×24 blocks point
-/// by point.
+/// batch model's row order); returns Σ|e|² (m²). The points go in blocks of
+/// [`NORMAL_BLOCK`]; each block's stacked Jacobian goes through one matrix product (SIMD
+/// dgemm), several times faster than accumulating 3×24 blocks point by point, and the
+/// blocks' products are summed.
 pub(crate) fn normal_equations(
     p: &Params,
     points: &[ControlPoint],
@@ -115,10 +123,37 @@ pub(crate) fn normal_equations(
     a: &mut Normal,
     g: &mut Gradient,
 ) -> f64 {
+    if ws.a.nrows() != N_PARAMS {
+        ws.a = DMatrix::zeros(N_PARAMS, N_PARAMS);
+        ws.g = DVector::zeros(N_PARAMS);
+    }
+    let mut cost = 0.0;
+    for (k, block) in points.chunks(NORMAL_BLOCK).enumerate() {
+        // The first block sets A and g, the others add to them.
+        let beta = if k == 0 { 0.0 } else { 1.0 };
+        cost += add_block(p, block, ws, beta);
+    }
+    if points.is_empty() {
+        ws.a.fill(0.0);
+        ws.g.fill(0.0);
+    }
+    a.copy_from(&ws.a);
+    g.copy_from(&ws.g);
+    cost
+}
+
+/// `ws.a = JᵀJ + beta · ws.a` and `ws.g = Jᵀe + beta · ws.g` over `points`; returns
+/// their Σ|e|² (m²).
+fn add_block(p: &Params, points: &[ControlPoint], ws: &mut Workspace, beta: f64) -> f64 {
     let m = points.len();
     let rows = 3 * m;
+    let jac = if m == NORMAL_BLOCK {
+        &mut ws.jac
+    } else {
+        &mut ws.tail
+    };
     ws.q.assign(points.iter().map(|c| &c.joints));
-    positions_and_jacobians(p, &ws.q, &mut ws.pos, &mut ws.jac);
+    positions_and_jacobians(p, &ws.q, &mut ws.pos, jac);
     if ws.e.nrows() != rows {
         ws.jt = DMatrix::zeros(N_PARAMS, rows);
         ws.e = DVector::zeros(rows);
@@ -131,18 +166,12 @@ pub(crate) fn normal_equations(
             cost += v * v;
         }
     }
-    if ws.a.nrows() != N_PARAMS {
-        ws.a = DMatrix::zeros(N_PARAMS, N_PARAMS);
-        ws.g = DVector::zeros(N_PARAMS);
-    }
-    let jac = DMatrixView::from_slice(&ws.jac, rows, N_PARAMS);
+    let jac = DMatrixView::from_slice(jac, rows, N_PARAMS);
     // An explicit transpose makes this a plain product, which nalgebra hands to the SIMD
     // dgemm kernel (its transposed products are dot-product loops).
     jac.transpose_to(&mut ws.jt);
-    ws.jt.mul_to(&jac, &mut ws.a);
-    ws.jt.mul_to(&ws.e, &mut ws.g);
-    a.copy_from(&ws.a);
-    g.copy_from(&ws.g);
+    ws.a.gemm(1.0, &ws.jt, &jac, beta);
+    ws.g.gemm(1.0, &ws.jt, &ws.e, beta);
     cost
 }
 
@@ -209,5 +238,53 @@ impl Subspace {
             h[c] = s;
         }
         (b, h)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    //! The blocked normal equations against a plain sum over the points with the scalar
+    //! model's Jacobian.
+    use super::*;
+    use crate::model::position_and_jacobian;
+    use nalgebra::Vector3;
+    use rand::{Rng, SeedableRng};
+
+    #[test]
+    fn blocked_normal_equations_are_the_sum_over_every_point() {
+        let p = Params([
+            0.0, 0.06, 0.05, 0.04, 0.03, 0.045, 0.035, 0.025, 0.0, 0.04, 0.04, 0.025, 0.2, 0.6,
+            0.55, 0.15, 0.01, -0.02, 0.03, 0.0, 0.0, 0.02, -0.01, 0.0,
+        ]);
+        let mut rng = rand::rngs::StdRng::seed_from_u64(11);
+        let mut ws = Workspace::default();
+        // One point, one block exactly, a block and a tail, several blocks: the same
+        // workspace throughout, so stale buffers would show.
+        for m in [1, NORMAL_BLOCK, NORMAL_BLOCK + 1, 2 * NORMAL_BLOCK + 77, 5] {
+            let points: Vec<ControlPoint> = (0..m)
+                .map(|_| ControlPoint {
+                    joints: std::array::from_fn(|_| rng.gen_range(-3.0..3.0)),
+                    reference: Vector3::from_fn(|_, _| rng.gen_range(-0.8..0.8)),
+                })
+                .collect();
+            let (mut a, mut g) = (Normal::zeros(), Gradient::zeros());
+            let cost = normal_equations(&p, &points, &mut ws, &mut a, &mut g);
+            let (mut a0, mut g0, mut cost0) = (Normal::zeros(), Gradient::zeros(), 0.0);
+            for c in &points {
+                let (pos, j) = position_and_jacobian(&p, &c.joints);
+                let e = c.reference - pos;
+                a0 += j.transpose() * j;
+                g0 += j.transpose() * e;
+                cost0 += e.norm_squared();
+            }
+            let scale = a0.amax();
+            assert!((a - a0).amax() <= 1e-12 * scale, "{m} points: A");
+            // |g_k| ≤ (A_kk · cost)^½ (Cauchy–Schwarz): the scale of g.
+            assert!(
+                (g - g0).amax() <= 1e-12 * (scale * cost0).sqrt(),
+                "{m} points: g"
+            );
+            assert!((cost - cost0).abs() <= 1e-12 * cost0, "{m} points: cost");
+        }
     }
 }
