@@ -219,7 +219,8 @@ impl Jacobians {
         self.poses
     }
 
-    /// `∂(coordinate)/∂(parameter)` of pose `pose` (m/m or m/rad).
+    /// `∂(coordinate)/∂(parameter)` of pose `pose` (m/m or m/rad). Panics if an index is
+    /// out of range (parameter < 24, coordinate < 3, pose < [`Jacobians::poses`]).
     pub fn get(&self, parameter: usize, coordinate: usize, pose: usize) -> f64 {
         self.entries[jacobian_index(parameter, coordinate, pose, self.poses)]
     }
