@@ -219,10 +219,15 @@ impl Jacobians {
         self.poses
     }
 
-    /// `∂(coordinate)/∂(parameter)` of pose `pose` (m/m or m/rad). Panics if an index is
+    /// `∂(coordinate)/∂(parameter)` of pose `pose` (m/m or m/rad); `None` if an index is
     /// out of range (parameter < 24, coordinate < 3, pose < [`Jacobians::poses`]).
-    pub fn get(&self, parameter: usize, coordinate: usize, pose: usize) -> f64 {
-        self.entries[jacobian_index(parameter, coordinate, pose, self.poses)]
+    pub fn get(&self, parameter: usize, coordinate: usize, pose: usize) -> Option<f64> {
+        if parameter >= N_PARAMS || coordinate >= 3 || pose >= self.poses {
+            return None;
+        }
+        self.entries
+            .get(jacobian_index(parameter, coordinate, pose, self.poses))
+            .copied()
     }
 
     /// The entries laid out for `n` poses, the constant ones set: the kernels set the rest.

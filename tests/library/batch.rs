@@ -137,11 +137,14 @@ fn parameters_that_do_not_enter_have_exactly_zero_columns() {
     let mut jac = Jacobians::new();
     positions_and_jacobians(&p, &cols, &mut out, &mut jac);
     assert_eq!(jac.poses(), n);
+    assert_eq!(jac.get(0, 0, n), None, "a pose past the last");
+    assert_eq!(jac.get(24, 0, 0), None, "a parameter past the last");
+    assert_eq!(jac.get(0, 3, 0), None, "a coordinate past z");
     assert!(jac.iter().all(|v| v.is_finite()));
     for c in [0usize, 8, 20, 23] {
         for k in 0..3 {
             for i in 0..n {
-                assert_eq!(jac.get(c, k, i).to_bits(), 0, "column {c}");
+                assert_eq!(jac.get(c, k, i).map(f64::to_bits), Some(0), "column {c}");
             }
         }
     }
