@@ -14,25 +14,8 @@ use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-fn python() -> PathBuf {
-    let p = std::env::var_os("ARMCMM_PYTHON").expect(
-        "ARMCMM_PYTHON must name a Python with mcap and mcap-ros2-support (.ci/python-env; .ci/test sets it)",
-    );
-    PathBuf::from(p)
-}
-
 fn bagcheck(args: &[&Path]) {
-    let out = Command::new(python())
-        .arg(common::repo().join("tests/python/bagcheck.py"))
-        .args(args)
-        .output()
-        .expect("run python");
-    assert!(
-        out.status.success(),
-        "bagcheck {:?} failed:\n{}",
-        args,
-        String::from_utf8_lossy(&out.stderr)
-    );
+    common::run_python("python/bagcheck.py", args);
 }
 
 /// Python's decode of every message: (topic, schema, log_time, publish_time, message).

@@ -88,24 +88,8 @@ fn calibrate(bags: &[&Path], out: &Path) -> (CalibrationFile, String) {
     (CalibrationFile::read(out).unwrap(), report)
 }
 
-fn python() -> PathBuf {
-    PathBuf::from(std::env::var_os("ARMCMM_PYTHON").expect(
-        "ARMCMM_PYTHON must name a Python with rosbags, mcap and mcap-ros2-support (.ci/python-env; .ci/test sets it)",
-    ))
-}
-
 fn rosbags_dirs(args: &[&std::ffi::OsStr]) -> Output {
-    let out = Command::new(python())
-        .arg(common::repo().join("tests/python/rosbags_dirs.py"))
-        .args(args)
-        .output()
-        .expect("run python");
-    assert!(
-        out.status.success(),
-        "rosbags_dirs.py {args:?} failed:\n{}",
-        text(&out.stderr)
-    );
-    out
+    common::run_python("python/rosbags_dirs.py", args)
 }
 
 /// What the independent readers find in a bag (`rosbags` for a directory, `mcap` for a

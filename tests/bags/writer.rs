@@ -13,7 +13,6 @@ use armcmm::ros::msgs::{encode_cdr, Header, JointState, Point, PointStamped, Ros
 use std::collections::BTreeMap;
 use std::io::BufWriter;
 use std::path::Path;
-use std::process::Command;
 
 /// A topic: name, type, definition, QoS.
 struct Topic {
@@ -188,22 +187,7 @@ fn write_reference(
 
 /// tests/python/mcapcheck.py NEW REFERENCE: the JSON it prints.
 fn mcapcheck(new: &Path, reference: &Path) -> serde_json::Value {
-    let python = std::env::var_os("ARMCMM_PYTHON")
-        .expect("ARMCMM_PYTHON must name a Python with mcap, zstandard and lz4 (.ci/test sets it)");
-    let out = Command::new(python)
-        .arg(common::repo().join("tests/python/mcapcheck.py"))
-        .arg(new)
-        .arg(reference)
-        .output()
-        .expect("run python");
-    assert!(
-        out.status.success(),
-        "mcapcheck {} {} failed:\n{}",
-        new.display(),
-        reference.display(),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).unwrap()
+    common::python_json("python/mcapcheck.py", [new, reference])
 }
 
 fn opts(compression: Option<mcap::Compression>, level: u32, chunk_size: u64) -> BagWriteOptions {

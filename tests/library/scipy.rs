@@ -8,12 +8,6 @@ use crate::support::common;
 use armcmm::CalibrationFile;
 use calib_support::{points, poses, truth, write_points};
 
-fn python() -> String {
-    std::env::var("ARMCMM_PYTHON").expect(
-        "ARMCMM_PYTHON must name a Python with numpy and scipy (run the tests with .ci/test)",
-    )
-}
-
 #[test]
 fn default_matches_scipy_least_squares_on_noisy_points() {
     let dir = common::temp_dir("cal-scipy");
@@ -50,20 +44,15 @@ fn default_matches_scipy_least_squares_on_noisy_points() {
         let (ours, ours_held) = run(&[]);
         let (plain, plain_held) = run(&["--no-prior"]);
 
-        let py = std::process::Command::new(python())
-            .arg(common::repo().join("tests").join("scipy_fit.py"))
-            .arg(&nominal_path)
-            .arg(&train)
-            .arg("--holdout")
-            .arg(&fresh)
-            .output()
-            .expect("run the Python reference (ARMCMM_PYTHON)");
-        assert!(
-            py.status.success(),
-            "{}",
-            String::from_utf8_lossy(&py.stderr)
+        let theirs = common::python_json(
+            "scipy_fit.py",
+            [
+                nominal_path.as_os_str(),
+                train.as_os_str(),
+                "--holdout".as_ref(),
+                fresh.as_os_str(),
+            ],
         );
-        let theirs: serde_json::Value = serde_json::from_slice(&py.stdout).expect("json");
         let their_held = theirs["holdout_rms"].as_f64().expect("holdout_rms");
         let their_train = theirs["rms"].as_f64().expect("rms");
         let plain_train = plain["rms_after"].as_f64().expect("rms_after");

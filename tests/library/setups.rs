@@ -17,12 +17,6 @@ use calib_support::{truth, write_points};
 use nalgebra::{Rotation3, Vector3};
 use rand::{Rng, SeedableRng};
 
-fn python() -> String {
-    std::env::var("ARMCMM_PYTHON").expect(
-        "ARMCMM_PYTHON must name a Python with numpy and scipy (run the tests with .ci/test)",
-    )
-}
-
 fn limits() -> JointLimits {
     crate::support::calib::elbow_limits()
 }
@@ -59,17 +53,7 @@ fn noisy_points(t: &Params, poses: &[Joints], sd: f64, seed: u64) -> Vec<Control
 use crate::support::calib::{frame_free, write_bars, write_seats};
 
 fn reference(args: &[&std::ffi::OsStr]) -> serde_json::Value {
-    let py = std::process::Command::new(python())
-        .arg(common::repo().join("tests").join("scipy_setup.py"))
-        .args(args)
-        .output()
-        .expect("run the Python reference (ARMCMM_PYTHON)");
-    assert!(
-        py.status.success(),
-        "{}",
-        String::from_utf8_lossy(&py.stderr)
-    );
-    serde_json::from_slice(&py.stdout).expect("json")
+    common::python_json("scipy_setup.py", args)
 }
 
 fn calibrate_cli(args: &[&std::ffi::OsStr]) -> (serde_json::Value, std::process::Output) {

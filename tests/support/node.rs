@@ -8,14 +8,7 @@ use std::time::{Duration, Instant};
 
 pub use super::common;
 
-/// The Python interpreter of the CI venv; the test fails (never skips) without it.
-pub fn python() -> PathBuf {
-    let p = std::env::var_os("ARMCMM_PYTHON").map(PathBuf::from).expect(
-        "ARMCMM_PYTHON is not set: run the tests with .ci/test (it sets the venv's python)",
-    );
-    assert!(p.exists(), "ARMCMM_PYTHON {} does not exist", p.display());
-    p
-}
+pub use super::common::python;
 
 /// Runs `armcmm demo` with the arguments `args` adds, on `domain`, to its end, logging to
 /// `dir/demo.log`. Fails the test if the demo fails or runs longer than `limit` (it is

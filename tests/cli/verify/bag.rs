@@ -11,19 +11,18 @@ fn bags() -> PathBuf {
 
 /// The reference's figures of a bag through `cal`.
 fn reference_bag(cal: &Path, bag: &Path, d: &str, pd: &str) -> serde_json::Value {
-    let py = std::process::Command::new(python())
-        .arg(common::repo().join("tests").join("verify_reference.py"))
-        .arg(cal)
-        .args(["--bag".as_ref(), bag.as_os_str()])
-        .args(["--sphere-diameter", d, "--probe-diameter", pd])
-        .output()
-        .expect("run the Python reference (ARMCMM_PYTHON)");
-    assert!(
-        py.status.success(),
-        "{}",
-        String::from_utf8_lossy(&py.stderr)
-    );
-    serde_json::from_slice(&py.stdout).expect("json")
+    common::python_json(
+        "verify_reference.py",
+        [
+            cal.as_os_str(),
+            "--bag".as_ref(),
+            bag.as_os_str(),
+            "--sphere-diameter".as_ref(),
+            d.as_ref(),
+            "--probe-diameter".as_ref(),
+            pd.as_ref(),
+        ],
+    )
 }
 
 fn verify_bag(cal: &Path, bag: &Path, d: &str, pd: &str, extra: &[&str]) -> Output {

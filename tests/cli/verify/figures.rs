@@ -28,21 +28,22 @@ fn every_figure_matches_the_numpy_scipy_reference() {
         assert!(o.status.success(), "{}", stderr(&o));
         let ours = json(&o);
 
-        let py = std::process::Command::new(python())
-            .arg(common::repo().join("tests").join("verify_reference.py"))
-            .arg(&cal)
-            .args(["--seats".as_ref(), s.seats.as_os_str()])
-            .args(["--lengths".as_ref(), s.lengths.as_os_str()])
-            .args(["--sphere".as_ref(), s.sphere.as_os_str()])
-            .args(["--sphere-diameter", &d, "--probe-diameter", &pd])
-            .output()
-            .expect("run the Python reference (ARMCMM_PYTHON)");
-        assert!(
-            py.status.success(),
-            "{}",
-            String::from_utf8_lossy(&py.stderr)
+        let theirs = common::python_json(
+            "verify_reference.py",
+            [
+                cal.as_os_str(),
+                "--seats".as_ref(),
+                s.seats.as_os_str(),
+                "--lengths".as_ref(),
+                s.lengths.as_os_str(),
+                "--sphere".as_ref(),
+                s.sphere.as_os_str(),
+                "--sphere-diameter".as_ref(),
+                d.as_ref(),
+                "--probe-diameter".as_ref(),
+                pd.as_ref(),
+            ],
         );
-        let theirs: serde_json::Value = serde_json::from_slice(&py.stdout).expect("json");
 
         close(
             "spat.max",

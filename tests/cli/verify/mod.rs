@@ -23,12 +23,6 @@ mod verdicts;
 /// The reference and armcmm agree to this (m).
 const TOL: f64 = 1e-9;
 
-fn python() -> String {
-    std::env::var("ARMCMM_PYTHON").expect(
-        "ARMCMM_PYTHON must name a Python with numpy and scipy (run the tests with .ci/test)",
-    )
-}
-
 fn limits() -> JointLimits {
     crate::support::calib::elbow_limits()
 }

@@ -172,17 +172,7 @@ fn the_report_renders_in_headless_chromium_with_every_figure() {
         &page,
     );
     assert!(shot.status.success(), "{}", stderr(&shot));
-    let stats = std::process::Command::new(python())
-        .arg(common::repo().join("tests").join("png_stats.py"))
-        .arg(&png)
-        .output()
-        .expect("run tests/png_stats.py");
-    assert!(
-        stats.status.success(),
-        "{}",
-        String::from_utf8_lossy(&stats.stderr)
-    );
-    let st: serde_json::Value = serde_json::from_slice(&stats.stdout).expect("json");
+    let st = common::python_json("png_stats.py", [&png]);
     assert_eq!(st["width"], 1200, "{st}");
     assert_eq!(st["height"], 1600, "{st}");
     // Text, tables and coloured plot marks: many colours, a fair share of ink, and ink
