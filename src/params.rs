@@ -202,3 +202,14 @@ impl Default for JointLimits {
         JointLimits::DEFAULT
     }
 }
+
+#[cfg(test)]
+impl Params {
+    /// A metre-sized arm with small angle offsets, for the unit tests.
+    pub(crate) fn example() -> Params {
+        Params([
+            0.0, 0.06, 0.05, 0.04, 0.03, 0.045, 0.035, 0.025, 0.0, 0.04, 0.04, 0.025, 0.2, 0.6,
+            0.55, 0.15, 0.01, -0.02, 0.03, 0.0, 0.0, 0.02, -0.01, 0.0,
+        ])
+    }
+}

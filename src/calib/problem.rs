@@ -252,10 +252,7 @@ mod tests {
 
     #[test]
     fn blocked_normal_equations_are_the_sum_over_every_point() {
-        let p = Params([
-            0.0, 0.06, 0.05, 0.04, 0.03, 0.045, 0.035, 0.025, 0.0, 0.04, 0.04, 0.025, 0.2, 0.6,
-            0.55, 0.15, 0.01, -0.02, 0.03, 0.0, 0.0, 0.02, -0.01, 0.0,
-        ]);
+        let p = Params::example();
         let mut rng = rand::rngs::StdRng::seed_from_u64(11);
         let mut ws = Workspace::default();
         // One point, one block exactly, a block and a tail, several blocks: the same

@@ -358,10 +358,7 @@ mod tests {
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn the_scalar_fallback_agrees_with_the_kernels() {
-        let p = Params([
-            0.0, 0.06, 0.05, 0.04, 0.03, 0.045, 0.035, 0.025, 0.0, 0.04, 0.04, 0.025, 0.2, 0.6,
-            0.55, 0.15, 0.01, -0.02, 0.03, 0.0, 0.0, 0.02, -0.01, 0.0,
-        ]);
+        let p = Params::example();
         let mut rng = rand::rngs::StdRng::seed_from_u64(3);
         let n = 37;
         let cols: [Vec<f64>; N_JOINTS] =
